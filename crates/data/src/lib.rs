@@ -1,0 +1,32 @@
+//! The data model of proprio: what a kinesthetic recording *is*, independent of where it came from.
+//!
+//! * [`Episode`]: one grasp-and-manipulate run of the hand on one object: a label, optional
+//!   metadata (plan, session, category, why it ended) and a sequence of states.
+//! * [`Channel`] and [`Role`]: each column of a state has a role, `angle`, `torque`, `action`,
+//!   `signal` (a generic channel, e.g. benchmark data) or `truth` (simulator ground truth, never a
+//!   feature).
+//! * [`Dataset`]: episodes sharing one channel list, plus the class list.
+//! * [`Windows`]: the paper's length-`w` sequences `S_w` (§II-C), the input of every classifier.
+//! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet) and the native Parquet writer.
+//!
+//! ```
+//! use proprio_data::{Channel, Dataset, Episode, Role, Windows};
+//! let channels = vec![Channel::new("pos", Role::Angle), Channel::new("load", Role::Torque)];
+//! let ep = Episode::new("e0", "circle", 2, vec![0.0, 0.0, 0.1, 5.0, 0.2, 9.0]);
+//! let ds = Dataset::new(channels, vec![ep]).unwrap();
+//! assert_eq!(ds.classes, vec!["circle".to_string()]);
+//! assert_eq!(ds.episodes[0].len(), 3);
+//! let w = Windows::from_episode(&ds.episodes[0], 2, 1, 0, 0);
+//! assert_eq!(w.len(), 2); // z - w + 1 windows
+//! ```
+
+mod dataset;
+mod episode;
+mod error;
+pub mod io;
+mod window;
+
+pub use dataset::Dataset;
+pub use episode::{Channel, Episode, Role};
+pub use error::DataError;
+pub use window::Windows;
