@@ -1,0 +1,142 @@
+//! Evaluation of a recognizer on labelled episodes: every window by single inference, and
+//! every episode by the majority vote over its first `K` windows.
+
+use proprio_data::Dataset;
+use serde::Serialize;
+use serde_json::json;
+
+use crate::metrics::{accuracy, balanced_accuracy, confusion};
+use crate::pipeline::Recognizer;
+use crate::vote::MajorityVote;
+use crate::RecognitionError;
+
+/// The outcome for one episode.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    pub id: String,
+    /// True class index.
+    pub label: usize,
+    /// Majority-vote prediction.
+    pub predicted: usize,
+    pub certainty: f64,
+    /// Windows voted.
+    pub windows: usize,
+    /// Fraction of this episode's windows that single inference got right.
+    pub window_accuracy: f64,
+}
+
+/// Scores of single inference and of the vote.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub classes: Vec<String>,
+    pub window_count: usize,
+    pub window_accuracy: f64,
+    pub window_balanced_accuracy: f64,
+    /// Windows by single inference: rows true class, columns predicted.
+    pub window_confusion: Vec<Vec<usize>>,
+    pub episode_count: usize,
+    pub vote_accuracy: f64,
+    pub vote_balanced_accuracy: f64,
+    /// Episodes by vote: rows true class, columns predicted.
+    pub confusion: Vec<Vec<usize>>,
+    /// Episodes shorter than the window, not scored.
+    pub skipped_short: usize,
+    pub episodes: Vec<EpisodeResult>,
+}
+
+impl Evaluation {
+    /// The machine-readable summary printed by `proprio eval --json`.
+    pub fn summary_json(&self) -> serde_json::Value {
+        json!({
+            "classes": self.classes,
+            "windows": {
+                "count": self.window_count,
+                "accuracy": self.window_accuracy,
+                "balanced_accuracy": self.window_balanced_accuracy,
+            },
+            "episodes": {
+                "count": self.episode_count,
+                "vote_accuracy": self.vote_accuracy,
+                "vote_balanced_accuracy": self.vote_balanced_accuracy,
+            },
+            "confusion": self.confusion,
+        })
+    }
+}
+
+/// Scores `rec` on every episode of `ds` (all `z − w + 1` windows of each).
+/// `vote_windows` limits the vote to each episode's first `K` windows (default all).
+pub fn evaluate(
+    rec: &Recognizer,
+    ds: &Dataset,
+    vote_windows: Option<usize>,
+) -> Result<Evaluation, RecognitionError> {
+    if vote_windows == Some(0) {
+        return Err(RecognitionError::Config("--vote-windows must be at least 1".into()));
+    }
+    let labels = rec.labels_of(ds)?;
+    rec.preprocessor.channel_map(&ds.channels)?;
+    let m = rec.n_classes();
+    let mut win_truth = Vec::new();
+    let mut win_pred = Vec::new();
+    let mut episodes = Vec::new();
+    let mut skipped_short = 0;
+    // Chunks of episodes bound the memory of windows at stride 1.
+    let idx: Vec<usize> = (0..ds.len()).collect();
+    for chunk in idx.chunks(64) {
+        let sub = ds.subset(chunk);
+        let set = rec.windows(&sub, 1)?;
+        skipped_short += set.skipped_short;
+        let probs = rec.predict_proba(&set.windows);
+        let mut votes: Vec<MajorityVote> = (0..chunk.len()).map(|_| MajorityVote::new(m)).collect();
+        let mut hits = vec![(0usize, 0usize); chunk.len()];
+        for (j, p) in probs.chunks(m).enumerate() {
+            let e = set.windows.episodes[j];
+            let pred = proprio_models::argmax(p);
+            let truth = labels[chunk[e]];
+            win_truth.push(truth);
+            win_pred.push(pred);
+            hits[e].1 += 1;
+            if pred == truth {
+                hits[e].0 += 1;
+            }
+            if vote_windows.is_none_or(|k| votes[e].count() < k) {
+                votes[e].add(p);
+            }
+        }
+        for (e, vote) in votes.iter().enumerate() {
+            if let Some(pred) = vote.prediction() {
+                episodes.push(EpisodeResult {
+                    id: sub.episodes[e].id.clone(),
+                    label: labels[chunk[e]],
+                    predicted: pred,
+                    certainty: vote.certainty(),
+                    windows: vote.count(),
+                    window_accuracy: hits[e].0 as f64 / hits[e].1 as f64,
+                });
+            }
+        }
+    }
+    if episodes.is_empty() {
+        return Err(RecognitionError::Mismatch(format!(
+            "nothing to evaluate: all {} episodes are shorter than the model's window length {}",
+            ds.len(),
+            rec.window
+        )));
+    }
+    let ep_truth: Vec<usize> = episodes.iter().map(|e| e.label).collect();
+    let ep_pred: Vec<usize> = episodes.iter().map(|e| e.predicted).collect();
+    Ok(Evaluation {
+        classes: rec.classes.clone(),
+        window_count: win_truth.len(),
+        window_accuracy: accuracy(&win_truth, &win_pred),
+        window_balanced_accuracy: balanced_accuracy(&win_truth, &win_pred, m),
+        window_confusion: confusion(&win_truth, &win_pred, m),
+        episode_count: episodes.len(),
+        vote_accuracy: accuracy(&ep_truth, &ep_pred),
+        vote_balanced_accuracy: balanced_accuracy(&ep_truth, &ep_pred, m),
+        confusion: confusion(&ep_truth, &ep_pred, m),
+        skipped_short,
+        episodes,
+    })
+}

@@ -1,0 +1,238 @@
+//! End-to-end checks of the pipeline with a small nearest-centroid classifier, so that
+//! they exercise preprocessing, windows, the vote, streaming and bundles, not a model.
+
+use proprio_data::{Channel, Dataset, Episode, Role, Windows};
+use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
+use proprio_recognition::{
+    evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference, Source,
+};
+
+/// Softmax over negative squared distances to the class means.
+struct Centroid {
+    w: usize,
+    c: usize,
+    means: Vec<Vec<f64>>,
+}
+
+impl Classifier for Centroid {
+    fn kind(&self) -> &'static str {
+        "centroid"
+    }
+    fn n_classes(&self) -> usize {
+        self.means.len()
+    }
+    fn input_shape(&self) -> (usize, usize) {
+        (self.w, self.c)
+    }
+    fn predict_proba(&self, x: &Windows) -> Vec<f64> {
+        let mut out = Vec::new();
+        for i in 0..x.len() {
+            let v = x.get(i);
+            let d: Vec<f64> = self
+                .means
+                .iter()
+                .map(|m| -m.iter().zip(v).map(|(a, &b)| (a - b as f64).powi(2)).sum::<f64>() / v.len() as f64)
+                .collect();
+            let mx = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let e: Vec<f64> = d.iter().map(|x| (x - mx).exp()).collect();
+            let s: f64 = e.iter().sum();
+            out.extend(e.iter().map(|x| x / s));
+        }
+        out
+    }
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut b = vec![self.w as u8, self.c as u8, self.means.len() as u8];
+        for m in &self.means {
+            for x in m {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        b
+    }
+}
+
+fn decode(kind: &str, b: &[u8]) -> Option<Result<Box<dyn Classifier>, ModelError>> {
+    if kind != "centroid" {
+        return None;
+    }
+    let (w, c, m) = (b[0] as usize, b[1] as usize, b[2] as usize);
+    let vals: Vec<f64> = b[3..].chunks(8).map(|x| f64::from_le_bytes(x.try_into().unwrap())).collect();
+    if vals.len() != w * c * m {
+        return Some(Err(ModelError::Corrupt("size".into())));
+    }
+    Some(Ok(Box::new(Centroid { w, c, means: vals.chunks(w * c).map(<[f64]>::to_vec).collect() })))
+}
+
+struct CentroidTrainer;
+impl Trainer for CentroidTrainer {
+    fn kind(&self) -> &'static str {
+        "centroid"
+    }
+    fn fit(&self, d: &TrainingSet<'_>) -> Result<Box<dyn Classifier>, ModelError> {
+        d.validate()?;
+        let x = d.windows;
+        let mut means = vec![vec![0.0; x.dim()]; d.n_classes];
+        let mut n = vec![0.0f64; d.n_classes];
+        for i in 0..x.len() {
+            let l = x.labels[i];
+            n[l] += 1.0;
+            for (m, &v) in means[l].iter_mut().zip(x.get(i)) {
+                *m += v as f64;
+            }
+        }
+        for (m, k) in means.iter_mut().zip(&n) {
+            m.iter_mut().for_each(|v| *v /= k.max(1.0));
+        }
+        Ok(Box::new(Centroid { w: x.w, c: x.c, means }))
+    }
+}
+
+/// Two objects: the torque of "big" grows twice as fast as that of "small" under the same
+/// motion; each episode has its own offset (a session bias that zero-referencing removes).
+fn dataset(n_per_class: usize, len: usize) -> Dataset {
+    let ch = vec![
+        Channel::new("pos", Role::Angle),
+        Channel::new("load", Role::Torque),
+        Channel::new("act", Role::Action),
+        Channel::new("pose", Role::Truth),
+    ];
+    let mut eps = Vec::new();
+    for (label, slope) in [("big", 2.0), ("small", 1.0)] {
+        for k in 0..n_per_class {
+            let offset = 50.0 * k as f64;
+            let mut v = Vec::new();
+            for t in 0..len {
+                let t = t as f64;
+                let noise = ((t * 7.3 + k as f64 * 1.7).sin()) * 0.2;
+                v.extend([offset + 0.1 * t, offset + slope * 0.1 * t + noise, 1.0, slope]);
+            }
+            eps.push(Episode::new(format!("{label}-{k}"), label, 4, v).with_meta("plan", (k % 3).to_string()));
+        }
+    }
+    Dataset::new(ch, eps).unwrap()
+}
+
+fn config() -> PipelineConfig {
+    PipelineConfig { window: 10, stride: 2, filter: FilterChoice::Cutoff(2.0), ..Default::default() }
+}
+
+#[test]
+fn recognizes_and_votes() {
+    let (rec, summary) = train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap();
+    assert_eq!(summary.windows, 12 * 16);
+    let names: Vec<&str> = rec.preprocessor.channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["pos", "load"], "default features are angles and torques, never truth");
+    let ev = evaluate(&rec, &dataset(4, 40), None).unwrap();
+    assert_eq!(ev.episode_count, 8);
+    assert_eq!(ev.window_count, 8 * 31);
+    assert!(ev.vote_accuracy > 0.99, "{}", ev.vote_accuracy);
+    let j = ev.summary_json();
+    assert_eq!(j["episodes"]["count"], 8);
+    assert_eq!(j["confusion"][0][0], 4);
+}
+
+#[test]
+fn without_reference_the_session_offset_confuses() {
+    let cfg = PipelineConfig { reference: Reference::None, ..config() };
+    let (rec, _) = train(&dataset(6, 40), &cfg, &CentroidTrainer).unwrap();
+    let with = evaluate(&train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap().0, &dataset(4, 40), None).unwrap();
+    let without = evaluate(&rec, &dataset(4, 40), None).unwrap();
+    assert!(without.window_accuracy < with.window_accuracy);
+}
+
+#[test]
+fn streaming_gives_the_same_probabilities_as_offline_windows() {
+    let (rec, _) = train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap();
+    let test = dataset(1, 30);
+    let ep = &test.episodes[0];
+    let offline = rec.windows(&test.subset(&[0]), 1).unwrap().windows;
+    let probs = rec.predict_proba(&offline);
+    let map = rec.preprocessor.channel_map(&test.channels).unwrap();
+    let mut stream = rec.stream();
+    let mut outputs = Vec::new();
+    for t in 0..ep.len() {
+        let state: Vec<f64> = map.iter().map(|&i| ep.state(t)[i]).collect();
+        if let Some(o) = stream.push(&state).unwrap() {
+            outputs.push(o);
+        }
+    }
+    assert_eq!(outputs.len(), 21);
+    assert_eq!(outputs[0].step, 9, "first inference once w states arrived");
+    for (k, o) in outputs.iter().enumerate() {
+        assert_eq!(o.probabilities, probs[k * 2..k * 2 + 2].to_vec(), "window {k}");
+        assert_eq!(o.windows, k + 1);
+    }
+    let ev = evaluate(&rec, &test.subset(&[0]), None).unwrap();
+    let last = outputs.last().unwrap();
+    assert_eq!(ev.episodes[0].predicted, last.prediction);
+    assert!((ev.episodes[0].certainty - last.certainty).abs() < 1e-12);
+}
+
+#[test]
+fn short_episodes_are_skipped_and_counted() {
+    let mut ds = dataset(3, 40);
+    ds.episodes[0].values.truncate(4 * 5);
+    let (_, summary) = train(&ds, &config(), &CentroidTrainer).unwrap();
+    assert_eq!(summary.skipped_short, 1);
+    let err = train(&dataset(2, 5), &config(), &CentroidTrainer).unwrap_err().to_string();
+    assert!(err.contains("shorter than the window length 10"), "{err}");
+}
+
+#[test]
+fn unknown_label_and_missing_channel_are_clear_errors() {
+    let (rec, _) = train(&dataset(3, 40), &config(), &CentroidTrainer).unwrap();
+    let mut other = dataset(1, 40);
+    other.episodes[0].label = "duck".into();
+    other.classes = vec!["big".into(), "duck".into(), "small".into()];
+    let e = evaluate(&rec, &other, None).unwrap_err().to_string();
+    assert!(e.contains("`duck`") && e.contains("not a class"), "{e}");
+    let mut renamed = dataset(1, 40);
+    renamed.channels[1].name = "current".into();
+    let e = evaluate(&rec, &renamed, None).unwrap_err().to_string();
+    assert!(e.contains("`load`") && e.contains("current"), "{e}");
+}
+
+#[test]
+fn auto_filter_searches_and_reports() {
+    let cfg = PipelineConfig { filter: FilterChoice::Auto, ..config() };
+    let (rec, summary) = train(&dataset(6, 40), &cfg, &CentroidTrainer).unwrap();
+    assert!(summary.filter_search.len() >= 6);
+    assert!(summary.filter_search[0].filter.is_none(), "no filter is a candidate");
+    let best = summary.filter_search.iter().map(|t| t.accuracy).fold(0.0, f64::max);
+    let chosen = rec.preprocessor.filter.as_ref().map(|f| f.spec());
+    let chosen_acc = summary.filter_search.iter().find(|t| t.filter == chosen).unwrap().accuracy;
+    assert_eq!(chosen_acc, best);
+}
+
+#[test]
+fn bundle_round_trip_and_corruption() {
+    let cfg = PipelineConfig { features: "all".parse::<FeatureSet>().unwrap(), ..config() };
+    let (rec, summary) = train(&dataset(3, 40), &cfg, &CentroidTrainer).unwrap();
+    let test = dataset(2, 40);
+    let before = rec.predict_proba(&rec.windows(&test, 1).unwrap().windows);
+    let bundle = Bundle { recognizer: rec, source: Source::default(), summary };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.proprio");
+    bundle.save(&path).unwrap();
+    let back = Bundle::load(&path, &[decode]).unwrap();
+    let after = back.recognizer.predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
+    assert_eq!(before, after);
+    assert_eq!(back.recognizer.preprocessor.channels.len(), 3);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary file left");
+
+    let mut bytes = std::fs::read(&path).unwrap();
+    let n = bytes.len();
+    bytes[n - 3] ^= 0xff;
+    let e = Bundle::from_bytes(&bytes, &[decode]).err().unwrap();
+    assert!(e.contains("corrupt"), "{e}");
+    let e = Bundle::from_bytes(&bytes[..n / 2], &[decode]).err().unwrap();
+    assert!(e.contains("corrupt"), "{e}");
+    let mut v2 = std::fs::read(&path).unwrap();
+    v2[8] = 2;
+    let e = Bundle::from_bytes(&v2, &[decode]).err().unwrap();
+    assert!(e.contains("version 2"), "{e}");
+    let e = Bundle::from_bytes(b"hello world, not a model", &[decode]).err().unwrap();
+    assert!(e.contains("not a proprio model"), "{e}");
+    let e = Bundle::load(&dir.path().join("missing"), &[decode]).err().unwrap().to_string();
+    assert!(e.contains("missing") && e.contains("cannot read"), "{e}");
+}
