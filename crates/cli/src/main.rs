@@ -1,1 +1,141 @@
-fn main() {}
+//! `proprio`: kinesthetic in-hand object recognition from the command line.
+//!
+//! This binary only parses arguments and calls the library crates; see ARCHITECTURE.md.
+
+mod args;
+mod commands;
+mod progress;
+mod zoo;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use args::{DataArgs, PipelineArgs};
+use zoo::ModelArgs;
+
+/// Recognize the object an underactuated hand holds from its actuator signals alone
+/// (angles, torques, actions), as in "Kinesthetic-based In-Hand Object Recognition with an
+/// Underactuated Robotic Hand".
+#[derive(Parser, Debug)]
+#[command(name = "proprio", version, propagate_version = true, max_term_width = 100)]
+struct Cli {
+    /// Worker threads (default: all cores)
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Convert a recording (CSV, gzip CSV, UEA .ts, Parquet) to proprio's Parquet format
+    Convert {
+        /// Input file
+        input: PathBuf,
+        /// Output file (.parquet)
+        output: PathBuf,
+        #[command(flatten)]
+        data: DataArgs,
+    },
+    /// Train a recognizer and save it as one model file
+    Train {
+        /// Training data
+        #[arg(long, value_name = "FILE")]
+        data: PathBuf,
+        /// Model file to write
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        pipeline: PipelineArgs,
+        #[command(flatten)]
+        columns: DataArgs,
+    },
+    /// Score a model on labelled episodes: single windows and the majority vote
+    Eval {
+        /// Model file
+        #[arg(long, value_name = "FILE")]
+        model: PathBuf,
+        /// Test data (CSV columns default to those the model was trained on)
+        #[arg(long, value_name = "FILE")]
+        data: PathBuf,
+        /// Vote over each episode's first K windows (default: all)
+        #[arg(long, value_name = "K")]
+        vote_windows: Option<usize>,
+        /// Print exactly one JSON object
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        columns: DataArgs,
+    },
+    /// Cross-validate with whole groups (e.g. action plans) held out
+    Cv {
+        /// Data
+        #[arg(long, value_name = "FILE")]
+        data: PathBuf,
+        /// Number of folds
+        #[arg(long, default_value_t = 5, value_name = "K")]
+        folds: usize,
+        /// Vote over each episode's first K windows (default: all)
+        #[arg(long, value_name = "K")]
+        vote_windows: Option<usize>,
+        /// Print exactly one JSON object
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        pipeline: PipelineArgs,
+        #[command(flatten)]
+        columns: DataArgs,
+    },
+    /// Recognize step by step, as the hand would in real time: one line per step
+    Recognize {
+        /// Model file
+        #[arg(long, value_name = "FILE")]
+        model: PathBuf,
+        /// Data file, or `-` for CSV rows on standard input
+        #[arg(long, value_name = "FILE|-")]
+        data: PathBuf,
+        /// Only this episode (default: every episode)
+        #[arg(long, value_name = "ID")]
+        episode: Option<String>,
+        #[command(flatten)]
+        columns: DataArgs,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+            eprintln!("error: --threads {n}: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let result = match cli.command {
+        Command::Convert { input, output, data } => commands::convert(&input, &output, &data),
+        Command::Train { data, out, model, pipeline, columns } => {
+            commands::train(&data, &out, &model, &pipeline, &columns)
+        }
+        Command::Eval { model, data, vote_windows, json, columns } => {
+            commands::eval(&model, &data, vote_windows, json, &columns)
+        }
+        Command::Cv { data, folds, vote_windows, json, model, pipeline, columns } => {
+            commands::cv(&data, folds, vote_windows, json, &model, &pipeline, &columns)
+        }
+        Command::Recognize { model, data, episode, columns } => {
+            commands::recognize(&model, &data, episode.as_deref(), &columns)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,131 @@
+//! Command-line arguments shared by several commands.
+
+use clap::Args;
+use proprio_data::io::{CsvColumns, Format, ReadOptions};
+use proprio_recognition::{ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference};
+
+/// How to read a data file. The reader is chosen by extension (.csv, .csv.gz, .ts, .parquet).
+#[derive(Args, Debug, Clone, Default)]
+#[command(next_help_heading = "Data columns (CSV, and Parquet without proprio metadata)")]
+pub struct DataArgs {
+    /// Reader to use instead of the one the extension implies
+    #[arg(long, value_name = "csv|ts|parquet")]
+    pub format: Option<Format>,
+    /// Column holding the episode id (rows of one episode share it)
+    #[arg(long, value_name = "COL")]
+    pub episode_col: Option<String>,
+    /// Column holding the object label
+    #[arg(long, value_name = "COL")]
+    pub label_col: Option<String>,
+    /// Actuator angle (position) columns
+    #[arg(long, value_name = "A,B", value_delimiter = ',')]
+    pub angle_cols: Vec<String>,
+    /// Actuator torque (load, current) columns
+    #[arg(long, value_name = "A,B", value_delimiter = ',')]
+    pub torque_cols: Vec<String>,
+    /// Action columns (commanded change at each step)
+    #[arg(long, value_name = "A,B", value_delimiter = ',')]
+    pub action_cols: Vec<String>,
+    /// Generic signal columns
+    #[arg(long, value_name = "A,B", value_delimiter = ',')]
+    pub signal_cols: Vec<String>,
+    /// Column constant within an episode to keep as metadata, e.g. `plan` (repeatable)
+    #[arg(long = "group-col", value_name = "COL")]
+    pub group_cols: Vec<String>,
+    /// Numeric column ordering the steps of an episode (default: file order)
+    #[arg(long, value_name = "COL")]
+    pub order_col: Option<String>,
+}
+
+impl DataArgs {
+    pub fn columns(&self) -> CsvColumns {
+        CsvColumns {
+            episode: self.episode_col.clone(),
+            label: self.label_col.clone(),
+            angles: self.angle_cols.clone(),
+            torques: self.torque_cols.clone(),
+            actions: self.action_cols.clone(),
+            signals: self.signal_cols.clone(),
+            groups: self.group_cols.clone(),
+            order: self.order_col.clone(),
+        }
+    }
+
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            format: self.format,
+            columns: self.columns(),
+        }
+    }
+
+    /// Whether any channel column flag was given.
+    pub fn has_channels(&self) -> bool {
+        !(self.angle_cols.is_empty()
+            && self.torque_cols.is_empty()
+            && self.action_cols.is_empty()
+            && self.signal_cols.is_empty())
+    }
+}
+
+/// Preprocessing and windows (paper §II-B, §II-C).
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Preprocessing and windows")]
+pub struct PipelineArgs {
+    /// Feature channels by role: a comma list of angles, torques, actions, signal; or `all`
+    #[arg(long, default_value = "angles,torques", value_name = "ROLES")]
+    pub features: FeatureSet,
+    /// Zero-referencing: subtract each episode's first state (`first`) or not (`none`)
+    #[arg(long, default_value = "first", value_name = "first|none")]
+    pub reference: Reference,
+    /// Zero-phase Butterworth low-pass: `none`, `auto` (chosen by validation) or a cutoff in Hz
+    #[arg(long, default_value = "none", value_name = "none|auto|HZ")]
+    pub filter: FilterChoice,
+    /// Order of a fixed-cutoff filter
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub filter_order: usize,
+    /// Sample rate of the recordings in Hz
+    #[arg(long, default_value_t = 10.0, value_name = "HZ")]
+    pub rate: f64,
+    /// Window length w (states per window)
+    #[arg(long, default_value_t = 100, value_name = "W")]
+    pub window: usize,
+    /// Step between training windows
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    pub stride: usize,
+    /// Class weights for imbalanced data
+    #[arg(long, default_value = "none", value_name = "none|balanced")]
+    pub class_weight: ClassWeight,
+    /// Seed of every random choice (same seed and data: same model)
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl PipelineArgs {
+    pub fn config(&self) -> PipelineConfig {
+        PipelineConfig {
+            features: self.features.clone(),
+            reference: self.reference,
+            filter: self.filter,
+            filter_order: self.filter_order,
+            rate_hz: self.rate,
+            window: self.window,
+            stride: self.stride,
+            class_weight: self.class_weight,
+            seed: self.seed,
+        }
+    }
+
+    pub fn settings(&self) -> Vec<(String, String)> {
+        vec![
+            ("features".into(), self.features.to_string()),
+            ("reference".into(), self.reference.to_string()),
+            ("filter".into(), self.filter.to_string()),
+            ("filter_order".into(), self.filter_order.to_string()),
+            ("rate".into(), self.rate.to_string()),
+            ("window".into(), self.window.to_string()),
+            ("stride".into(), self.stride.to_string()),
+            ("class_weight".into(), format!("{:?}", self.class_weight).to_lowercase()),
+            ("seed".into(), self.seed.to_string()),
+        ]
+    }
+}

@@ -1,0 +1,327 @@
+//! Reader of the UEA/UCR `.ts` text format (sktime/aeon), so that recognition can be checked on
+//! the public time-series classification benchmarks.
+//!
+//! The header holds `#` comments and `@key value` lines (keys are case-insensitive), then
+//! `@data`; each following line is one series: dimensions separated by `:`, values by `,`, the
+//! class label last. Equal and unequal length series are read; within one series all dimensions
+//! must have the same length, since a state holds every channel. Missing values and timestamped
+//! series are rejected rather than guessed at. Channels are `dim_0..dim_{d-1}` with role
+//! [`Role::Signal`]; episode ids are the 0-based series index; classes keep `@classLabel` order.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use crate::{Channel, DataError, Dataset, Episode, Role};
+
+fn flag(path: &Path, line: u64, key: &str, v: &str) -> Result<bool, DataError> {
+    match v.trim().to_ascii_lowercase().as_str() {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        other => Err(DataError::at(
+            path,
+            Some(line),
+            None,
+            format!("@{key} must be true or false, not `{other}`"),
+        )),
+    }
+}
+
+/// Reads a `.ts` file into a dataset of [`Role::Signal`] channels.
+pub fn read_ts(path: &Path) -> Result<Dataset, DataError> {
+    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
+    let reader = BufReader::with_capacity(1 << 20, file);
+    let at =
+        |line: u64, column: Option<&str>, msg: String| DataError::at(path, Some(line), column, msg);
+
+    let mut dimensions: Option<usize> = None;
+    let mut classes: Option<Vec<String>> = None;
+    let mut in_data = false;
+    let mut data_line = 0;
+    let mut episodes: Vec<Episode> = Vec::new();
+    let mut n_dims: Option<usize> = None;
+    let mut any_line = false;
+
+    for (i, line) in reader.lines().enumerate() {
+        let lineno = i as u64 + 1;
+        let line = line.map_err(|e| DataError::io(path, e))?;
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            any_line |= !line.is_empty();
+            continue;
+        }
+        any_line = true;
+        if !in_data {
+            let Some(rest) = line.strip_prefix('@') else {
+                return Err(at(
+                    lineno,
+                    None,
+                    "expected a `#` comment or an `@key value` header line before `@data`".into(),
+                ));
+            };
+            let (key, value) = rest.split_once(char::is_whitespace).unwrap_or((rest, ""));
+            let key_l = key.to_ascii_lowercase();
+            match key_l.as_str() {
+                "data" => {
+                    in_data = true;
+                    data_line = lineno;
+                }
+                "timestamps" if flag(path, lineno, key, value)? => {
+                    return Err(at(
+                        lineno,
+                        None,
+                        "timestamped series (@timeStamps true) are not supported: resample to equal steps and write values only".into(),
+                    ));
+                }
+                "dimensions" => {
+                    let d: usize = value.trim().parse().map_err(|_| {
+                        at(
+                            lineno,
+                            None,
+                            format!(
+                                "@dimensions must be a positive integer, not `{}`",
+                                value.trim()
+                            ),
+                        )
+                    })?;
+                    if d == 0 {
+                        return Err(at(lineno, None, "@dimensions must be at least 1".into()));
+                    }
+                    dimensions = Some(d);
+                }
+                "classlabel" => {
+                    let mut words = value.split_whitespace();
+                    let on = flag(path, lineno, key, words.next().unwrap_or(""))?;
+                    if !on {
+                        return Err(at(
+                            lineno,
+                            None,
+                            "unlabelled series (@classLabel false) cannot form a classification dataset".into(),
+                        ));
+                    }
+                    let labels: Vec<String> = words.map(str::to_string).collect();
+                    if labels.is_empty() {
+                        return Err(at(
+                            lineno,
+                            None,
+                            "@classLabel true lists no class labels".into(),
+                        ));
+                    }
+                    classes = Some(labels);
+                }
+                "targetlabel" if flag(path, lineno, key, value)? => {
+                    return Err(at(
+                        lineno,
+                        None,
+                        "regression files (@targetLabel true) are not supported: proprio classifies".into(),
+                    ));
+                }
+                // Informational keys: lengths and the missing flag are checked on the data itself.
+                _ => {}
+            }
+            continue;
+        }
+
+        let Some(classes) = classes.as_ref() else {
+            return Err(at(
+                data_line,
+                None,
+                "no `@classLabel true <labels...>` line before `@data`".into(),
+            ));
+        };
+        let Some((series, label)) = line.rsplit_once(':') else {
+            return Err(at(
+                lineno,
+                None,
+                "a series needs its dimensions and a class label separated by `:`".into(),
+            ));
+        };
+        let label = label.trim();
+        if !classes.iter().any(|c| c == label) {
+            return Err(at(
+                lineno,
+                Some("class"),
+                format!(
+                    "label `{label}` is not declared in @classLabel ({})",
+                    classes.join(" ")
+                ),
+            ));
+        }
+        let dims: Vec<&str> = series.split(':').collect();
+        let expected = dimensions.or(n_dims);
+        if let Some(d) = expected {
+            if dims.len() != d {
+                return Err(at(
+                    lineno,
+                    None,
+                    format!("series has {} dimensions, expected {d}", dims.len()),
+                ));
+            }
+        }
+        n_dims = Some(dims.len());
+        let d = dims.len();
+        let mut cols: Vec<Vec<f64>> = Vec::with_capacity(d);
+        for (k, dim) in dims.iter().enumerate() {
+            let name = format!("dim_{k}");
+            let mut vals = Vec::new();
+            for (t, v) in dim.split(',').enumerate() {
+                let v = v.trim();
+                let missing = v == "?" || v.eq_ignore_ascii_case("nan");
+                if missing {
+                    return Err(at(
+                        lineno,
+                        Some(&name),
+                        format!("missing value `{v}` at step {t}: missing values are not supported (impute or drop them first)"),
+                    ));
+                }
+                let x: f64 = v.parse().map_err(|_| {
+                    at(
+                        lineno,
+                        Some(&name),
+                        format!("value `{v}` at step {t} is not a number"),
+                    )
+                })?;
+                if !x.is_finite() {
+                    return Err(at(
+                        lineno,
+                        Some(&name),
+                        format!("value `{v}` at step {t} is not finite"),
+                    ));
+                }
+                vals.push(x);
+            }
+            if let Some(first) = cols.first() {
+                if vals.len() != first.len() {
+                    return Err(at(
+                        lineno,
+                        Some(&name),
+                        format!(
+                            "this dimension has {} values but dim_0 has {}: all dimensions of a series must have the same length",
+                            vals.len(),
+                            first.len()
+                        ),
+                    ));
+                }
+            }
+            cols.push(vals);
+        }
+        let len = cols[0].len();
+        let mut values = Vec::with_capacity(len * d);
+        for t in 0..len {
+            values.extend(cols.iter().map(|c| c[t]));
+        }
+        episodes.push(Episode::new(episodes.len().to_string(), label, d, values));
+    }
+
+    if !any_line {
+        return Err(DataError::at(path, None, None, "empty file"));
+    }
+    if !in_data {
+        return Err(DataError::at(
+            path,
+            None,
+            None,
+            "no `@data` line: not a .ts file?",
+        ));
+    }
+    let Some(d) = n_dims else {
+        return Err(at(data_line, None, "no series after `@data`".into()));
+    };
+    let channels = (0..d)
+        .map(|k| Channel::new(format!("dim_{k}"), Role::Signal))
+        .collect();
+    Dataset::with_classes(channels, classes.unwrap_or_default(), episodes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "# a comment\n@problemName T\n@timeStamps false\n@missing false\n@univariate false\n@dimensions 2\n@equalLength false\n@classLabel true b a\n@data\n";
+
+    fn read(body: &str) -> Result<Dataset, DataError> {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.ts");
+        std::fs::write(&p, format!("{HEAD}{body}")).unwrap();
+        read_ts(&p)
+    }
+
+    fn err(body: &str) -> String {
+        read(body).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn reads_multivariate_unequal_length_in_class_label_order() {
+        let ds = read("1,2,3:4,5,6:a\n7,8:9,10:b\n").unwrap();
+        assert_eq!(ds.classes, vec!["b", "a"]);
+        assert_eq!(ds.labels(), vec![1, 0]);
+        assert_eq!(
+            ds.channels,
+            vec![
+                Channel::new("dim_0", Role::Signal),
+                Channel::new("dim_1", Role::Signal)
+            ]
+        );
+        assert_eq!(ds.episodes[0].id, "0");
+        assert_eq!(ds.episodes[1].id, "1");
+        assert_eq!(ds.episodes[0].values, vec![1.0, 4.0, 2.0, 5.0, 3.0, 6.0]);
+        assert_eq!(ds.episodes[1].len(), 2);
+    }
+
+    #[test]
+    fn missing_values_are_rejected_with_line_and_dimension() {
+        let e = err("1,2:3,4:a\n1,2:3,?:a\n");
+        assert!(
+            e.contains("t.ts:11") && e.contains("column `dim_1`") && e.contains("missing"),
+            "{e}"
+        );
+        let e = err("1,NaN:3,4:a\n");
+        assert!(
+            e.contains("t.ts:10") && e.contains("column `dim_0`") && e.contains("missing"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn undeclared_label_is_rejected() {
+        let e = err("1,2:3,4:c\n");
+        assert!(
+            e.contains("t.ts:10") && e.contains("column `class`") && e.contains("`c`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn dimensions_of_a_series_must_have_equal_length() {
+        let e = err("1,2,3:4,5:a\n");
+        assert!(
+            e.contains("t.ts:10") && e.contains("column `dim_1`") && e.contains("same length"),
+            "{e}"
+        );
+        let e = err("1,2:a\n");
+        assert!(e.contains("t.ts:10") && e.contains("expected 2"), "{e}");
+    }
+
+    #[test]
+    fn timestamps_and_non_numbers_are_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.ts");
+        std::fs::write(&p, "@timeStamps true\n@classLabel true a\n@data\n(0,1):a\n").unwrap();
+        let e = read_ts(&p).unwrap_err().to_string();
+        assert!(e.contains("s.ts:1") && e.contains("timeStamps"), "{e}");
+        let e = err("1,x:3,4:a\n");
+        assert!(
+            e.contains("t.ts:10") && e.contains("column `dim_0`") && e.contains("`x`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn empty_and_dataless_files_are_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("e.ts");
+        std::fs::write(&p, "").unwrap();
+        assert!(read_ts(&p).unwrap_err().to_string().contains("empty file"));
+        let e = err("");
+        assert!(e.contains("t.ts:9") && e.contains("no series"), "{e}");
+    }
+}
