@@ -2,7 +2,7 @@
 
 use clap::Args;
 use proprio_data::io::{CsvColumns, Format, ReadOptions};
-use proprio_recognition::{ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference};
+use proprio_recognition::{ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference, WindowFeatures};
 
 /// How to read a data file. The reader is chosen by extension (.csv, .csv.gz, .ts, .parquet).
 #[derive(Args, Debug, Clone, Default)]
@@ -92,6 +92,10 @@ pub struct PipelineArgs {
     /// Step between training windows
     #[arg(long, default_value_t = 1, value_name = "S")]
     pub stride: usize,
+    /// What a classifier sees of a window: the states (`raw`, the paper's), per-channel
+    /// summary statistics (`stats`), or both
+    #[arg(long, default_value = "raw", value_name = "raw|stats|raw+stats")]
+    pub window_features: WindowFeatures,
     /// Class weights for imbalanced data
     #[arg(long, default_value = "none", value_name = "none|balanced")]
     pub class_weight: ClassWeight,
@@ -111,6 +115,7 @@ impl PipelineArgs {
             window: self.window,
             stride: self.stride,
             class_weight: self.class_weight,
+            window_features: self.window_features,
             seed: self.seed,
         }
     }
@@ -125,6 +130,7 @@ impl PipelineArgs {
             ("window".into(), self.window.to_string()),
             ("stride".into(), self.stride.to_string()),
             ("class_weight".into(), format!("{:?}", self.class_weight).to_lowercase()),
+            ("window_features".into(), self.window_features.to_string()),
             ("seed".into(), self.seed.to_string()),
         ]
     }

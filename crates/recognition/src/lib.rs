@@ -26,6 +26,6 @@ pub use error::RecognitionError;
 pub use evaluate::{evaluate, Evaluation};
 pub use filter::LowPass;
 pub use pipeline::{train, ClassWeight, PipelineConfig, Recognizer, TrainSummary};
-pub use preprocess::{FeatureSet, FilterChoice, Preprocessor, Reference};
+pub use preprocess::{FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures};
 pub use stream::{StepOutput, StreamingRecognizer};
 pub use vote::MajorityVote;

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::filter::{LowPass, LowPassSpec};
-use crate::preprocess::{select, FeatureSet, FilterChoice, Preprocessor, Reference};
+use crate::preprocess::{select, FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures};
 use crate::stream::StreamingRecognizer;
 use crate::RecognitionError;
 
@@ -53,6 +53,8 @@ pub struct PipelineConfig {
     /// Step between training windows.
     pub stride: usize,
     pub class_weight: ClassWeight,
+    /// What the classifier sees of a window.
+    pub window_features: WindowFeatures,
     pub seed: u64,
 }
 
@@ -67,6 +69,7 @@ impl Default for PipelineConfig {
             window: 100,
             stride: 1,
             class_weight: ClassWeight::None,
+            window_features: WindowFeatures::Raw,
             seed: 0,
         }
     }
@@ -186,7 +189,7 @@ pub(crate) fn build_windows(
         .par_iter()
         .enumerate()
         .map(|(i, ep)| {
-            let mut out = Windows::new(w, c);
+            let mut out = Windows::new(pre.rows(w), c);
             let n = Windows::count(ep.len(), w, stride);
             if n == 0 {
                 return out;
@@ -204,7 +207,7 @@ pub(crate) fn build_windows(
         })
         .collect();
     let skipped_short = ds.episodes.iter().filter(|e| e.len() < w).count();
-    let mut windows = Windows::new(w, c);
+    let mut windows = Windows::new(pre.rows(w), c);
     windows.data.reserve(parts.iter().map(|p| p.data.len()).sum());
     for p in &parts {
         windows.append(p);
@@ -250,7 +253,8 @@ fn fit_with_filter(
     trainer: &dyn Trainer,
     filter: Option<LowPass>,
 ) -> Result<(Recognizer, WindowSet), RecognitionError> {
-    let pre = Preprocessor::fit(train, &cfg.features, cfg.reference, filter)?;
+    let mut pre = Preprocessor::fit(train, &cfg.features, cfg.reference, filter)?;
+    pre.window_features = cfg.window_features;
     let map = pre.channel_map(&train.channels)?;
     let labels = train.labels();
     let set = build_windows(&pre, train, &labels, &map, cfg.window, cfg.stride);

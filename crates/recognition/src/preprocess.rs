@@ -153,6 +153,94 @@ impl FeatureSet {
     }
 }
 
+/// What a classifier sees of a window (`--window-features`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WindowFeatures {
+    /// The window's states, flattened to `w·n` values (the paper's representation).
+    #[default]
+    Raw,
+    /// Summary statistics of each channel over the window ([`STATS`]).
+    Stats,
+    /// Both: the raw states, then the statistics.
+    #[serde(rename = "raw+stats")]
+    RawStats,
+}
+
+/// Names of the per-channel statistics of [`WindowFeatures::Stats`], in order.
+pub const STATS: [&str; 8] = ["mean", "std", "min", "max", "last-first", "slope", "mean|diff|", "std(diff)"];
+
+impl FromStr for WindowFeatures {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "raw" => Ok(WindowFeatures::Raw),
+            "stats" => Ok(WindowFeatures::Stats),
+            "raw+stats" => Ok(WindowFeatures::RawStats),
+            _ => Err(format!("unknown window features `{s}`: expected raw, stats or raw+stats")),
+        }
+    }
+}
+
+impl fmt::Display for WindowFeatures {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            WindowFeatures::Raw => "raw",
+            WindowFeatures::Stats => "stats",
+            WindowFeatures::RawStats => "raw+stats",
+        })
+    }
+}
+
+impl WindowFeatures {
+    /// Rows of `c` values a window of `w` states becomes: statistics are laid out as extra
+    /// rows, one per statistic, so a window stays a `rows × c` block.
+    pub fn rows(self, w: usize) -> usize {
+        match self {
+            WindowFeatures::Raw => w,
+            WindowFeatures::Stats => STATS.len(),
+            WindowFeatures::RawStats => w + STATS.len(),
+        }
+    }
+
+    /// Whether the window keeps its time order (sequence models need it).
+    pub fn is_sequence(self) -> bool {
+        self == WindowFeatures::Raw
+    }
+}
+
+/// Appends the [`STATS`] of each channel of a filtered window (`w × c`, row-major) to `out`,
+/// one row per statistic.
+fn push_stats(x: &[f64], c: usize, out: &mut Vec<f32>) {
+    let w = x.len() / c;
+    let n = w as f64;
+    let start = out.len();
+    out.resize(start + STATS.len() * c, 0.0);
+    let t_mean = (n - 1.0) / 2.0;
+    let t_var: f64 = (0..w).map(|t| (t as f64 - t_mean).powi(2)).sum();
+    for k in 0..c {
+        let at = |t: usize| x[t * c + k];
+        let mean = (0..w).map(at).sum::<f64>() / n;
+        let var = (0..w).map(|t| (at(t) - mean).powi(2)).sum::<f64>() / n;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for t in 0..w {
+            lo = lo.min(at(t));
+            hi = hi.max(at(t));
+        }
+        let cov: f64 = (0..w).map(|t| (t as f64 - t_mean) * (at(t) - mean)).sum();
+        let slope = if t_var > 0.0 { cov / t_var } else { 0.0 };
+        let nd = (w.saturating_sub(1)).max(1) as f64;
+        let diffs = (1..w).map(|t| at(t) - at(t - 1));
+        let mad = diffs.clone().map(f64::abs).sum::<f64>() / nd;
+        let dmean = diffs.clone().sum::<f64>() / nd;
+        let dvar = diffs.map(|d| (d - dmean).powi(2)).sum::<f64>() / nd;
+        let vals = [mean, var.sqrt(), lo, hi, at(w - 1) - at(0), slope, mad, dvar.sqrt()];
+        for (j, v) in vals.iter().enumerate() {
+            out[start + j * c + k] = *v as f32;
+        }
+    }
+}
+
 /// Fitted preprocessing: which channels, how referenced, standardized and filtered.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Preprocessor {
@@ -163,6 +251,9 @@ pub struct Preprocessor {
     /// Per-channel mean and standard deviation of the (referenced) training states.
     pub mean: Vec<f64>,
     pub std: Vec<f64>,
+    /// What the classifier sees of each window.
+    #[serde(default)]
+    pub window_features: WindowFeatures,
 }
 
 impl Preprocessor {
@@ -192,6 +283,7 @@ impl Preprocessor {
             filter,
             mean: vec![0.0; c],
             std: vec![1.0; c],
+            window_features: WindowFeatures::Raw,
         };
         // Welford over all referenced training states, per channel.
         let mut n = 0.0;
@@ -278,25 +370,37 @@ impl Preprocessor {
     }
 
     /// The model's input for one window of prepared states (`w * c` values, row-major):
-    /// each channel low-pass filtered within the window.
+    /// each channel low-pass filtered within the window, then laid out as
+    /// [`WindowFeatures`] says (`rows(w) * c` values appended to `out`).
     pub fn window(&self, prepared: &[f64], out: &mut Vec<f32>) {
         let c = self.n_channels();
-        match &self.filter {
-            None => out.extend(prepared.iter().map(|&v| v as f32)),
+        let filtered: std::borrow::Cow<'_, [f64]> = match &self.filter {
+            None => prepared.into(),
             Some(f) => {
                 let w = prepared.len() / c;
-                let start = out.len();
-                out.resize(start + w * c, 0.0);
+                let mut x = vec![0.0; w * c];
                 let mut series = Vec::with_capacity(w);
                 for k in 0..c {
                     series.clear();
                     series.extend(prepared.iter().skip(k).step_by(c).copied());
                     for (t, v) in f.filtfilt(&series).into_iter().enumerate() {
-                        out[start + t * c + k] = v as f32;
+                        x[t * c + k] = v;
                     }
                 }
+                x.into()
             }
+        };
+        if self.window_features != WindowFeatures::Stats {
+            out.extend(filtered.iter().map(|&v| v as f32));
         }
+        if self.window_features != WindowFeatures::Raw {
+            push_stats(&filtered, c, out);
+        }
+    }
+
+    /// Rows of the classifier's input for windows of `w` states.
+    pub fn rows(&self, w: usize) -> usize {
+        self.window_features.rows(w)
     }
 }
 
@@ -353,6 +457,31 @@ mod tests {
         let x = p.prepare(&[1.0, 10.0, 2.0, 12.0]);
         assert!((x[0] - (0.0 - 0.5) / sd_a).abs() < 1e-12);
         assert!((x[2] - (1.0 - 0.5) / sd_a).abs() < 1e-12);
+    }
+
+    #[test]
+    fn window_stats_follow_their_definitions() {
+        let mut p = Preprocessor::fit(&ds(), &FeatureSet::default(), Reference::None, None).unwrap();
+        p.window_features = WindowFeatures::RawStats;
+        // channel 0: 0, 1, 3 ; channel 1: 2, 2, 2
+        let x = [0.0, 2.0, 1.0, 2.0, 3.0, 2.0];
+        let mut out = Vec::new();
+        p.window(&x, &mut out);
+        assert_eq!(out.len(), p.rows(3) * 2);
+        assert_eq!(&out[..6], &[0.0, 2.0, 1.0, 2.0, 3.0, 2.0]);
+        let s = |name: &str, k: usize| out[6 + STATS.iter().position(|n| *n == name).unwrap() * 2 + k];
+        assert!((s("mean", 0) - 4.0 / 3.0).abs() < 1e-6);
+        assert!((s("std", 0) - (14.0f32 / 9.0).sqrt()).abs() < 1e-6);
+        assert_eq!((s("min", 0), s("max", 0)), (0.0, 3.0));
+        assert_eq!(s("last-first", 0), 3.0);
+        assert!((s("slope", 0) - 1.5).abs() < 1e-6);
+        assert_eq!(s("mean|diff|", 0), 1.5);
+        assert_eq!(s("std(diff)", 0), 0.5);
+        assert_eq!((s("std", 1), s("slope", 1), s("mean|diff|", 1)), (0.0, 0.0, 0.0));
+        p.window_features = WindowFeatures::Stats;
+        let mut only = Vec::new();
+        p.window(&x, &mut only);
+        assert_eq!(only, out[6..].to_vec());
     }
 
     #[test]

@@ -85,7 +85,7 @@ impl<'a> StreamingRecognizer<'a> {
         if self.buffer.len() < w * c {
             return Ok(None);
         }
-        let mut win = Windows::new(w, c);
+        let mut win = Windows::new(pre.rows(w), c);
         let prepared: Vec<f64> = self.buffer.iter().copied().collect();
         pre.window(&prepared, &mut win.data);
         win.labels.push(0);

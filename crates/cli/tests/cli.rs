@@ -1,0 +1,243 @@
+//! The `proprio` binary end to end: commands, their outputs and their errors.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn proprio() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_proprio"))
+}
+
+fn run(args: &[&str]) -> Output {
+    proprio().args(args).output().expect("runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn shared(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel)
+}
+
+/// Two objects on a little hand: "wide" loads twice as fast as "narrow" under the same motion;
+/// each episode has its own offset (a session bias).
+fn write_csv(dir: &Path, name: &str, n_per_class: usize, len: usize) -> PathBuf {
+    let p = dir.join(name);
+    let mut f = std::fs::File::create(&p).unwrap();
+    writeln!(f, "ep,obj,plan,pos1,pos2,load1,load2").unwrap();
+    for (obj, slope) in [("wide", 2.0), ("narrow", 1.0)] {
+        for k in 0..n_per_class {
+            let off = 10.0 * k as f64;
+            for t in 0..len {
+                let t = t as f64;
+                let wiggle = (t * 0.7 + k as f64).sin() * 0.05;
+                writeln!(
+                    f,
+                    "{obj}{k},{obj},{},{},{},{},{}",
+                    k % 3,
+                    off + 0.01 * t,
+                    off - 0.01 * t,
+                    off + slope * 0.02 * t + wiggle,
+                    off + slope * 0.03 * t - wiggle
+                )
+                .unwrap();
+            }
+        }
+    }
+    p
+}
+
+const COLS: [&str; 10] = [
+    "--episode-col", "ep", "--label-col", "obj", "--angle-cols", "pos1,pos2", "--torque-cols",
+    "load1,load2", "--group-col", "plan",
+];
+
+fn train_small(dir: &Path) -> PathBuf {
+    let data = write_csv(dir, "train.csv", 6, 40);
+    let model = dir.join("m.proprio");
+    let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", model.to_str().unwrap()];
+    args.extend(COLS);
+    args.extend(["--window", "20", "--stride", "5", "--trees", "20"]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    model
+}
+
+#[test]
+fn help_lists_only_real_commands() {
+    let o = run(&["--help"]);
+    assert!(o.status.success());
+    let s = stdout(&o);
+    for cmd in ["convert", "train", "eval", "cv", "recognize"] {
+        assert!(s.contains(cmd), "{cmd} missing from --help");
+    }
+}
+
+#[test]
+fn train_eval_json_and_recognize() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = train_small(dir.path());
+    let test = write_csv(dir.path(), "test.csv", 3, 40);
+    // The model remembers its columns: no column flags needed to evaluate.
+    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).expect("exactly one JSON object");
+    assert_eq!(j["classes"], serde_json::json!(["narrow", "wide"]));
+    assert_eq!(j["episodes"]["count"], 6);
+    assert_eq!(j["windows"]["count"], 6 * 21);
+    assert!(j["episodes"]["vote_accuracy"].as_f64().unwrap() > 0.8, "{j}");
+    let conf: Vec<Vec<u64>> = serde_json::from_value(j["confusion"].clone()).unwrap();
+    assert_eq!(conf.iter().flatten().sum::<u64>(), 6);
+
+    let o = run(&["recognize", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--episode", "wide1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
+    assert_eq!(lines[0], "episode,step,predicted,certainty");
+    assert_eq!(lines.len(), 1 + 21, "one line per step from step w-1 on");
+    assert!(lines[1].starts_with("wide1,19,"));
+
+    // The same rows on standard input give the same lines.
+    let csv = std::fs::read_to_string(&test).unwrap();
+    let rows: Vec<&str> = csv.lines().filter(|l| l.starts_with("wide1,") || l.starts_with("ep,")).collect();
+    let mut child = proprio()
+        .args(["recognize", "--model", model.to_str().unwrap(), "--data", "-", "--episode-col", "ep"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all((rows.join("\n") + "\n").as_bytes()).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().collect::<Vec<_>>(), lines);
+}
+
+#[test]
+fn cv_holds_out_groups() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = write_csv(dir.path(), "d.csv", 6, 30);
+    let mut args = vec!["cv", "--data", data.to_str().unwrap(), "--folds", "3", "--json"];
+    args.extend(COLS);
+    args.extend(["--window", "20", "--stride", "5", "--trees", "10"]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    let folds = j["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), 3);
+    assert_eq!(folds[0]["held_out"], serde_json::json!(["0"]));
+    let total: u64 = folds.iter().map(|f| f["episodes"]["count"].as_u64().unwrap()).sum();
+    assert_eq!(total, 12, "every episode is tested exactly once");
+    assert!(j["mean"]["vote_balanced_accuracy"].as_f64().is_some());
+}
+
+#[test]
+fn convert_to_parquet_then_train_on_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = write_csv(dir.path(), "d.csv", 4, 30);
+    let pq = dir.path().join("d.parquet");
+    let mut args = vec!["convert", data.to_str().unwrap(), pq.to_str().unwrap()];
+    args.extend(COLS);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("8 episodes"), "{}", stderr(&o));
+    let model = dir.path().join("m.proprio");
+    let o = run(&["train", "--data", pq.to_str().unwrap(), "--out", model.to_str().unwrap(), "--window", "10", "--trees", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", pq.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_input_names_file_line_and_column_and_leaves_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "ep,obj,plan,pos1,pos2,load1,load2\na,x,1,0,0,0,0\na,x,1,0,zero,0,0\n").unwrap();
+    let out = dir.path().join("never.proprio");
+    let mut args = vec!["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(COLS);
+    let o = run(&args);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("bad.csv") && e.contains(":3") && e.contains("pos2") && e.contains("zero"), "{e}");
+    assert!(!out.exists(), "no model file after a failed run");
+
+    let mut args = vec!["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(["--episode-col", "ep", "--label-col", "obj", "--angle-cols", "pos1,angle9"]);
+    let e = stderr(&run(&args));
+    assert!(e.contains("angle9") && e.contains("pos1"), "missing column lists the header: {e}");
+
+    let o = run(&["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--angle-cols"), "{}", stderr(&o));
+}
+
+#[test]
+fn model_errors_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = train_small(dir.path());
+    // Unknown label at evaluation.
+    let other = dir.path().join("other.csv");
+    let plain = write_csv(dir.path(), "t.csv", 1, 30);
+    let text = std::fs::read_to_string(&plain).unwrap().replace("wide", "duck");
+    std::fs::write(&other, text).unwrap();
+    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("`duck`"), "{}", stderr(&o));
+    // Data lacking a column the model needs.
+    let o = run(&[
+        "eval", "--model", model.to_str().unwrap(), "--data", plain.to_str().unwrap(),
+        "--angle-cols", "pos1", "--torque-cols", "load1,load2",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("pos2"), "{}", stderr(&o));
+    // Corrupt and foreign model files.
+    let mut bytes = std::fs::read(&model).unwrap();
+    let n = bytes.len();
+    bytes[n - 1] ^= 1;
+    let corrupt = dir.path().join("corrupt.proprio");
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let o = run(&["eval", "--model", corrupt.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("corrupt"), "{}", stderr(&o));
+    let o = run(&["eval", "--model", other.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    assert!(stderr(&o).contains("not a proprio model"), "{}", stderr(&o));
+}
+
+#[test]
+fn same_seed_same_model_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = write_csv(dir.path(), "d.csv", 4, 30);
+    let mut files = Vec::new();
+    for (i, seed) in ["7", "7", "8"].iter().enumerate() {
+        let out = dir.path().join(format!("m{i}.proprio"));
+        let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "--seed", seed];
+        args.extend(COLS);
+        args.extend(["--window", "10", "--trees", "10"]);
+        assert!(run(&args).status.success());
+        files.push(std::fs::read(out).unwrap());
+    }
+    assert_eq!(files[0], files[1]);
+    assert_ne!(files[0], files[2]);
+}
+
+#[test]
+fn basic_motions_rf_reaches_095() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("bm.proprio");
+    let train = shared("uea/BasicMotions/BasicMotions_TRAIN.ts");
+    let test = shared("uea/BasicMotions/BasicMotions_TEST.ts");
+    let o = run(&[
+        "train", "--data", train.to_str().unwrap(), "--out", model.to_str().unwrap(),
+        "--features", "signal", "--reference", "none", "--window", "100", "--window-features", "raw+stats",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    let acc = j["windows"]["accuracy"].as_f64().unwrap();
+    assert!(acc >= 0.95, "BasicMotions RF test accuracy {acc}");
+}
