@@ -92,8 +92,8 @@ pub struct PipelineArgs {
     /// Step between training windows
     #[arg(long, default_value_t = 1, value_name = "S")]
     pub stride: usize,
-    /// What a classifier sees of a window: the states (`raw`, the paper's), per-channel
-    /// summary statistics (`stats`), or both
+    /// What a classifier sees of a window: the states (`raw`, the paper's), 13 statistics of
+    /// each channel and of its first difference (`stats`), or both (`raw+stats`)
     #[arg(long, default_value = "raw", value_name = "raw|stats|raw+stats")]
     pub window_features: WindowFeatures,
     /// Class weights for imbalanced data

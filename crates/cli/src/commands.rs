@@ -63,11 +63,15 @@ fn warn_skipped(skipped: usize, w: usize) {
     }
 }
 
-pub fn convert(input: &Path, output: &Path, data: &DataArgs) -> Result<()> {
+pub fn convert(input: &Path, output: &Path, data: &DataArgs, bag: &crate::cmd_hand::BagArgs) -> Result<()> {
     if Format::from_path(output) != Some(Format::Parquet) {
         bail!("{}: the output must be a .parquet file", output.display());
     }
-    let ds = load(input, data)?;
+    let ds = if crate::cmd_hand::is_bag(input) {
+        crate::cmd_hand::read_bag(input, bag)?
+    } else {
+        load(input, data)?
+    };
     write_parquet(&ds, output)?;
     let steps: usize = ds.episodes.iter().map(|e| e.len()).sum();
     eprintln!(

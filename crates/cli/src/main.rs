@@ -3,6 +3,7 @@
 //! This binary only parses arguments and calls the library crates; see ARCHITECTURE.md.
 
 mod args;
+mod cmd_hand;
 mod commands;
 mod progress;
 mod zoo;
@@ -30,14 +31,16 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Convert a recording (CSV, gzip CSV, UEA .ts, Parquet) to proprio's Parquet format
+    /// Convert a recording (CSV, gzip CSV, UEA .ts, Parquet, ROS 2 bag) to proprio's Parquet format
     Convert {
-        /// Input file
+        /// Input file (a ROS 2 bag: a .mcap file or a rosbag2 directory)
         input: PathBuf,
         /// Output file (.parquet)
         output: PathBuf,
         #[command(flatten)]
         data: DataArgs,
+        #[command(flatten)]
+        bag: cmd_hand::BagArgs,
     },
     /// Train a recognizer and save it as one model file
     Train {
@@ -117,7 +120,7 @@ fn main() -> ExitCode {
         }
     }
     let result = match cli.command {
-        Command::Convert { input, output, data } => commands::convert(&input, &output, &data),
+        Command::Convert { input, output, data, bag } => commands::convert(&input, &output, &data, &bag),
         Command::Train { data, out, model, pipeline, columns } => {
             commands::train(&data, &out, &model, &pipeline, &columns)
         }

@@ -241,3 +241,29 @@ fn basic_motions_rf_reaches_095() {
     let acc = j["windows"]["accuracy"].as_f64().unwrap();
     assert!(acc >= 0.95, "BasicMotions RF test accuracy {acc}");
 }
+
+/// A ROS 2 bag written by independent tooling (Python `rosbags`) converts to Parquet.
+#[test]
+fn convert_ros2_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hand/tests/make_bags.py");
+    let made = Command::new("python3").arg(&script).arg(dir.path()).output().expect("python3 runs");
+    if made.status.code() == Some(3) && std::env::var_os("CI").is_none() {
+        eprintln!("note: rosbags is not importable; skipping (pip install rosbags)");
+        return;
+    }
+    assert!(made.status.success(), "make_bags.py: {}", String::from_utf8_lossy(&made.stderr));
+    let out = dir.path().join("joints.parquet");
+    let bag = dir.path().join("joints");
+    let o = run(&["convert", bag.to_str().unwrap(), out.to_str().unwrap(), "--gap-s", "1"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--label"), "{}", stderr(&o));
+    let o = run(&[
+        "convert", bag.to_str().unwrap(), out.to_str().unwrap(), "--label", "cube", "--gap-s", "1",
+        "--joints", "finger_1,finger_2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // 30 messages with a 5 s pause after the 20th: two episodes.
+    assert!(stderr(&o).contains("2 episodes, 30 steps"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("classes cube"), "{}", stderr(&o));
+}

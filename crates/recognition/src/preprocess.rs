@@ -167,8 +167,13 @@ pub enum WindowFeatures {
     RawStats,
 }
 
-/// Names of the per-channel statistics of [`WindowFeatures::Stats`], in order.
-pub const STATS: [&str; 8] = ["mean", "std", "min", "max", "last-first", "slope", "mean|diff|", "std(diff)"];
+/// Names of the per-channel statistics of [`WindowFeatures::Stats`], in order. They are
+/// computed on each channel and again on its first difference (velocity), so a window gives
+/// `2 * STATS.len()` rows.
+pub const STATS: [&str; 13] = [
+    "mean", "std", "min", "max", "q10", "q25", "median", "q75", "q90", "mean|diff|", "std(diff)",
+    "slope", "last-first",
+];
 
 impl FromStr for WindowFeatures {
     type Err = String;
@@ -198,8 +203,8 @@ impl WindowFeatures {
     pub fn rows(self, w: usize) -> usize {
         match self {
             WindowFeatures::Raw => w,
-            WindowFeatures::Stats => STATS.len(),
-            WindowFeatures::RawStats => w + STATS.len(),
+            WindowFeatures::Stats => 2 * STATS.len(),
+            WindowFeatures::RawStats => w + 2 * STATS.len(),
         }
     }
 
@@ -210,35 +215,74 @@ impl WindowFeatures {
 }
 
 /// Appends the [`STATS`] of each channel of a filtered window (`w × c`, row-major) to `out`,
-/// one row per statistic.
+/// one row per statistic: first of the channels, then of their first differences
+/// (`d_0 = x_1 − x_0`, `d_t = x_t − x_{t−1}`, so the difference series keeps length `w`).
+///
+/// Why these: on real OpenHand recordings, statistics generalize to unseen action plans
+/// better than the raw states, whose time alignment an RF cannot learn (see the README).
 fn push_stats(x: &[f64], c: usize, out: &mut Vec<f32>) {
     let w = x.len() / c;
-    let n = w as f64;
     let start = out.len();
-    out.resize(start + STATS.len() * c, 0.0);
-    let t_mean = (n - 1.0) / 2.0;
-    let t_var: f64 = (0..w).map(|t| (t as f64 - t_mean).powi(2)).sum();
+    out.resize(start + 2 * STATS.len() * c, 0.0);
+    let mut series = vec![0.0; w];
+    let mut diffs = vec![0.0; w];
     for k in 0..c {
-        let at = |t: usize| x[t * c + k];
-        let mean = (0..w).map(at).sum::<f64>() / n;
-        let var = (0..w).map(|t| (at(t) - mean).powi(2)).sum::<f64>() / n;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for t in 0..w {
-            lo = lo.min(at(t));
-            hi = hi.max(at(t));
+            series[t] = x[t * c + k];
         }
-        let cov: f64 = (0..w).map(|t| (t as f64 - t_mean) * (at(t) - mean)).sum();
-        let slope = if t_var > 0.0 { cov / t_var } else { 0.0 };
-        let nd = (w.saturating_sub(1)).max(1) as f64;
-        let diffs = (1..w).map(|t| at(t) - at(t - 1));
-        let mad = diffs.clone().map(f64::abs).sum::<f64>() / nd;
-        let dmean = diffs.clone().sum::<f64>() / nd;
-        let dvar = diffs.map(|d| (d - dmean).powi(2)).sum::<f64>() / nd;
-        let vals = [mean, var.sqrt(), lo, hi, at(w - 1) - at(0), slope, mad, dvar.sqrt()];
-        for (j, v) in vals.iter().enumerate() {
-            out[start + j * c + k] = *v as f32;
+        for t in 0..w {
+            diffs[t] = if w < 2 { 0.0 } else if t == 0 { series[1] - series[0] } else { series[t] - series[t - 1] };
+        }
+        for (block, s) in [&series, &diffs].into_iter().enumerate() {
+            for (j, v) in series_stats(s).iter().enumerate() {
+                out[start + (block * STATS.len() + j) * c + k] = *v as f32;
+            }
         }
     }
+}
+
+/// The [`STATS`] of one series (population moments; numpy's linear quantiles).
+fn series_stats(x: &[f64]) -> [f64; 13] {
+    let w = x.len();
+    let n = w as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let mut sorted = x.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let pos = p * (w - 1) as f64;
+        let i = pos.floor() as usize;
+        let frac = pos - i as f64;
+        if i + 1 < w { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[i] }
+    };
+    let nd = (w.saturating_sub(1)).max(1) as f64;
+    let d = x.windows(2).map(|p| p[1] - p[0]);
+    let mad = d.clone().map(f64::abs).sum::<f64>() / nd;
+    let dmean = d.clone().sum::<f64>() / nd;
+    let dstd = (d.map(|v| (v - dmean).powi(2)).sum::<f64>() / nd).sqrt();
+    let tc = (n - 1.0) / 2.0;
+    let (mut num, mut den) = (0.0, 0.0);
+    for (i, v) in x.iter().enumerate() {
+        let t = i as f64 - tc;
+        num += t * v;
+        den += t * t;
+    }
+    let slope = if den > 0.0 { num / den } else { 0.0 };
+    [
+        mean,
+        var.sqrt(),
+        sorted[0],
+        sorted[w - 1],
+        q(0.10),
+        q(0.25),
+        q(0.50),
+        q(0.75),
+        q(0.90),
+        mad,
+        dstd,
+        slope,
+        x[w - 1] - x[0],
+    ]
 }
 
 /// Fitted preprocessing: which channels, how referenced, standardized and filtered.
@@ -469,15 +513,26 @@ mod tests {
         p.window(&x, &mut out);
         assert_eq!(out.len(), p.rows(3) * 2);
         assert_eq!(&out[..6], &[0.0, 2.0, 1.0, 2.0, 3.0, 2.0]);
-        let s = |name: &str, k: usize| out[6 + STATS.iter().position(|n| *n == name).unwrap() * 2 + k];
+        let at = |block: usize, name: &str, k: usize| {
+            out[6 + (block * STATS.len() + STATS.iter().position(|n| *n == name).unwrap()) * 2 + k]
+        };
+        let s = |name: &str, k: usize| at(0, name, k);
         assert!((s("mean", 0) - 4.0 / 3.0).abs() < 1e-6);
         assert!((s("std", 0) - (14.0f32 / 9.0).sqrt()).abs() < 1e-6);
         assert_eq!((s("min", 0), s("max", 0)), (0.0, 3.0));
+        // numpy.quantile([0, 1, 3], [0.1, 0.25, 0.5, 0.75, 0.9]) = 0.2, 0.5, 1, 2, 2.6
+        for (name, v) in [("q10", 0.2), ("q25", 0.5), ("median", 1.0), ("q75", 2.0), ("q90", 2.6)] {
+            assert!((s(name, 0) - v).abs() < 1e-6, "{name}");
+        }
         assert_eq!(s("last-first", 0), 3.0);
         assert!((s("slope", 0) - 1.5).abs() < 1e-6);
         assert_eq!(s("mean|diff|", 0), 1.5);
         assert_eq!(s("std(diff)", 0), 0.5);
         assert_eq!((s("std", 1), s("slope", 1), s("mean|diff|", 1)), (0.0, 0.0, 0.0));
+        // differences of channel 0: 1, 1, 2
+        assert!((at(1, "mean", 0) - 4.0 / 3.0).abs() < 1e-6);
+        assert_eq!(at(1, "last-first", 0), 1.0);
+        assert_eq!(at(1, "max", 1), 0.0);
         p.window_features = WindowFeatures::Stats;
         let mut only = Vec::new();
         p.window(&x, &mut only);

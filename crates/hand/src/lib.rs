@@ -1,0 +1,42 @@
+//! The hand side of proprio: talking to a Yale OpenHand's Dynamixel servos, testing that
+//! without hardware, and reading ROS 2 recordings.
+//!
+//! * [`servo`]: control table addresses (X series / MX(2.0), Protocol 2.0), servo models and
+//!   the conversion of counts to radians and of current to N·m.
+//! * [`bus`]: the [`Bus`] trait (ping, read, write, sync read, sync write by servo ID) and
+//!   [`DxlBus`], on a serial port through the `dynamixel2` crate, with timeouts and retries.
+//! * [`hand`]: the [`Hand`] trait (read angles and torques, command angles, enable, stop) and
+//!   [`ServoHand`] on any [`Bus`]: a servo lost or a hardware error (overload) stops the hand,
+//!   torque off, with a clear [`HandError`].
+//! * [`protocol`]: Protocol 2.0 packets (CRC-16, byte stuffing, parsing), written from the
+//!   e-manual, independently of `dynamixel2`.
+//! * [`virtual_servo`]: servos answering on a pseudo-terminal, with fault injection (corrupt
+//!   CRC, dropped replies, missing servo, hardware error bits), for end-to-end tests.
+//! * [`rosbag`]: ROS 2 MCAP bags (`sensor_msgs/JointState`, the OpenHand node's
+//!   `/gripper/pos` and `/gripper/load`) into a [`proprio_data::Dataset`].
+//!
+//! ```no_run
+//! use proprio_hand::{BusConfig, DxlBus, Hand, HandConfig, ServoHand};
+//! let bus = DxlBus::open("/dev/ttyUSB0", 57600, BusConfig::default())?;
+//! let mut hand = ServoHand::connect(bus, HandConfig::openhand([1, 2]))?;
+//! hand.enable()?;
+//! let s = hand.read_state()?;
+//! println!("angles {:?} rad, torques {:?} N·m", s.angles, s.torques);
+//! hand.command_angles(&[0.5, 0.5])?;
+//! hand.stop()?;
+//! # Ok::<(), proprio_hand::HandError>(())
+//! ```
+
+pub mod bus;
+mod error;
+pub mod hand;
+pub mod protocol;
+pub mod rosbag;
+pub mod servo;
+pub mod virtual_servo;
+
+pub use bus::{Bus, BusConfig, DxlBus, PingInfo, Reply};
+pub use error::HandError;
+pub use hand::{Hand, HandConfig, HandState, ServoHand};
+pub use rosbag::{read_bag, BagError, BagOptions};
+pub use servo::{HardwareErrors, OperatingMode, ServoModel};

@@ -1,0 +1,462 @@
+//! Virtual servos: the *device* side of Protocol 2.0, in process, on a pseudo-terminal, so that
+//! the real client ([`crate::DxlBus`], [`crate::ServoHand`]) is tested end to end over a serial
+//! port without hardware.
+//!
+//! A responder thread reads instruction packets from the pty's master side, checks their CRC
+//! ([`crate::protocol`], written from the e-manual independently of `dynamixel2`), keeps a
+//! control table per servo (XM430 layout: model, operating mode, current limit, torque enable,
+//! hardware error status, goal and present position and current), and answers with status
+//! packets: ping (also broadcast), read, write, sync read and sync write. A servo with torque on
+//! moves its present position toward the goal, by at most `speed` counts per instruction
+//! received; an optional contact position stops it there and raises its present current with the
+//! squeeze, up to the current limit (an object in the hand).
+//!
+//! Fault switches ([`VirtualServos`]): corrupt the CRC of the next n replies, drop the next n
+//! replies, remove a servo from the bus, set hardware error bits (overload shuts the servo down:
+//! torque off, alert bit in every reply, as the real servo does).
+
+use std::collections::BTreeMap;
+use std::io;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use serial2::SerialPort;
+
+use crate::protocol::{self, inst, status_error, Parsed, BROADCAST_ID};
+use crate::servo::{addr, HardwareErrors, ServoModel};
+
+/// One virtual servo's control table and motion.
+#[derive(Debug, Clone)]
+pub struct ServoTable {
+    pub memory: Vec<u8>,
+    /// Counts moved toward the goal per instruction received while torque is on.
+    pub speed: i32,
+    /// Where an object stops the finger (counts), if any.
+    pub contact: Option<i32>,
+    /// Current units per count of squeeze past the contact.
+    pub stiffness: f64,
+}
+
+impl ServoTable {
+    /// A servo of `model` with this ID at the centre position, torque off.
+    pub fn new(id: u8, model: ServoModel) -> Self {
+        let mut t = ServoTable {
+            memory: vec![0; addr::TABLE_SIZE],
+            speed: 64,
+            contact: None,
+            stiffness: 2.0,
+        };
+        t.set(addr::MODEL_NUMBER, &model.model_number.to_le_bytes());
+        t.set(addr::FIRMWARE_VERSION, &[46]);
+        t.set(addr::ID, &[id]);
+        t.set(addr::OPERATING_MODE, &[3]);
+        t.set(
+            addr::CURRENT_LIMIT,
+            &model.default_current_limit.to_le_bytes(),
+        );
+        t.set(addr::MAX_POSITION_LIMIT, &4095i32.to_le_bytes());
+        t.set(addr::MIN_POSITION_LIMIT, &0i32.to_le_bytes());
+        t.set(addr::SHUTDOWN, &[52]);
+        t.set(addr::STATUS_RETURN_LEVEL, &[2]);
+        t.set(addr::GOAL_POSITION, &2048i32.to_le_bytes());
+        t.set(addr::PRESENT_POSITION, &2048i32.to_le_bytes());
+        t
+    }
+
+    fn set(&mut self, a: u16, bytes: &[u8]) {
+        self.memory[a as usize..a as usize + bytes.len()].copy_from_slice(bytes);
+    }
+    fn i32_at(&self, a: u16) -> i32 {
+        let a = a as usize;
+        i32::from_le_bytes(self.memory[a..a + 4].try_into().unwrap())
+    }
+    fn u16_at(&self, a: u16) -> u16 {
+        let a = a as usize;
+        u16::from_le_bytes([self.memory[a], self.memory[a + 1]])
+    }
+
+    pub fn torque_enabled(&self) -> bool {
+        self.memory[addr::TORQUE_ENABLE as usize] == 1
+    }
+    pub fn present_position(&self) -> i32 {
+        self.i32_at(addr::PRESENT_POSITION)
+    }
+    pub fn goal_position(&self) -> i32 {
+        self.i32_at(addr::GOAL_POSITION)
+    }
+    pub fn present_current(&self) -> i16 {
+        self.u16_at(addr::PRESENT_CURRENT) as i16
+    }
+    pub fn hardware_errors(&self) -> HardwareErrors {
+        HardwareErrors(self.memory[addr::HARDWARE_ERROR_STATUS as usize])
+    }
+    pub fn set_present_position(&mut self, counts: i32) {
+        self.set(addr::PRESENT_POSITION, &counts.to_le_bytes());
+    }
+
+    /// Sets hardware error bits; the default shutdown bits (overload, electrical shock,
+    /// overheating) switch the torque off, as on the real servo.
+    pub fn set_hardware_errors(&mut self, bits: u8) {
+        self.memory[addr::HARDWARE_ERROR_STATUS as usize] = bits;
+        if bits & self.memory[addr::SHUTDOWN as usize] != 0 {
+            self.memory[addr::TORQUE_ENABLE as usize] = 0;
+        }
+    }
+
+    fn error_byte(&self) -> u8 {
+        if self.hardware_errors().is_empty() {
+            0
+        } else {
+            status_error::ALERT
+        }
+    }
+
+    /// One step of motion (called per instruction received).
+    fn step(&mut self) {
+        if !self.torque_enabled() {
+            self.set(addr::PRESENT_CURRENT, &0i16.to_le_bytes());
+            return;
+        }
+        let pos = self.present_position();
+        let goal = self.goal_position();
+        let mut next = pos + (goal - pos).clamp(-self.speed, self.speed);
+        let mut current = 0.0;
+        if let Some(c) = self.contact {
+            if (pos <= c && next > c) || (pos >= c && next < c) || next == c {
+                next = c;
+            }
+            if next == c && goal != c {
+                current = (goal - c) as f64 * self.stiffness;
+            }
+        }
+        let limit = self.u16_at(addr::CURRENT_LIMIT) as f64;
+        let current = current.clamp(-limit, limit) as i16;
+        self.set_present_position(next);
+        self.set(addr::PRESENT_CURRENT, &current.to_le_bytes());
+    }
+
+    /// A write from an instruction: the status error number (0 = done).
+    fn write(&mut self, a: u16, data: &[u8]) -> u8 {
+        let (start, end) = (a as usize, a as usize + data.len());
+        if end > addr::TABLE_SIZE || data.is_empty() {
+            return status_error::ACCESS;
+        }
+        // Read-only fields of the range written.
+        const READ_ONLY: [(usize, usize); 3] = [(0, 7), (69, 71), (120, 148)];
+        if READ_ONLY.iter().any(|&(s, e)| start < e && end > s) {
+            return status_error::ACCESS;
+        }
+        // EEPROM (below 64) is locked while torque is on.
+        if start < 64 && self.torque_enabled() {
+            return status_error::ACCESS;
+        }
+        if start <= addr::TORQUE_ENABLE as usize
+            && end > addr::TORQUE_ENABLE as usize
+            && data[addr::TORQUE_ENABLE as usize - start] == 1
+            && !self.hardware_errors().is_empty()
+        {
+            // After a shutdown only a reboot brings the torque back.
+            return status_error::RESULT_FAIL;
+        }
+        self.memory[start..end].copy_from_slice(data);
+        0
+    }
+}
+
+/// Fault switches; each count is decremented as it takes effect.
+#[derive(Debug, Default, Clone)]
+pub struct Faults {
+    /// Corrupt the CRC of the next n status packets.
+    pub corrupt_replies: u32,
+    /// Send nothing for the next n status packets.
+    pub drop_replies: u32,
+}
+
+/// What the responder received: one entry per valid instruction packet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Received {
+    pub id: u8,
+    pub instruction: u8,
+    pub params: Vec<u8>,
+}
+
+#[derive(Debug, Default)]
+struct State {
+    servos: BTreeMap<u8, ServoTable>,
+    faults: Faults,
+    log: Vec<Received>,
+    bad_crc: usize,
+}
+
+impl State {
+    /// Applies the fault switches to one status packet.
+    fn emit(&mut self, mut packet: Vec<u8>, out: &mut Vec<u8>) {
+        if self.faults.drop_replies > 0 {
+            self.faults.drop_replies -= 1;
+            return;
+        }
+        if self.faults.corrupt_replies > 0 {
+            self.faults.corrupt_replies -= 1;
+            let n = packet.len();
+            packet[n - 1] ^= 0x5A;
+        }
+        out.extend_from_slice(&packet);
+    }
+
+    fn handle(&mut self, p: protocol::Packet) -> Vec<u8> {
+        self.log.push(Received {
+            id: p.id,
+            instruction: p.instruction,
+            params: p.params.clone(),
+        });
+        for s in self.servos.values_mut() {
+            s.step();
+        }
+        let mut out = Vec::new();
+        let ids: Vec<u8> = if p.id == BROADCAST_ID {
+            self.servos.keys().copied().collect()
+        } else if self.servos.contains_key(&p.id) {
+            vec![p.id]
+        } else {
+            return out; // nobody with this ID on the bus
+        };
+        let u16_at = |i: usize| -> Option<u16> {
+            Some(u16::from_le_bytes([
+                *p.params.get(i)?,
+                *p.params.get(i + 1)?,
+            ]))
+        };
+        match p.instruction {
+            inst::PING => {
+                for id in ids {
+                    let s = &self.servos[&id];
+                    let mut params = s.memory[0..2].to_vec();
+                    params.push(s.memory[addr::FIRMWARE_VERSION as usize]);
+                    let pk = protocol::status(id, s.error_byte(), &params);
+                    self.emit(pk, &mut out);
+                }
+            }
+            inst::READ if p.id != BROADCAST_ID => {
+                let id = p.id;
+                let s = &self.servos[&id];
+                let pk = match (u16_at(0), u16_at(2)) {
+                    (Some(a), Some(n)) if a as usize + n as usize <= addr::TABLE_SIZE => {
+                        protocol::status(
+                            id,
+                            s.error_byte(),
+                            &s.memory[a as usize..a as usize + n as usize],
+                        )
+                    }
+                    (Some(_), Some(_)) => protocol::status(id, status_error::ACCESS, &[]),
+                    _ => protocol::status(id, status_error::DATA_LENGTH, &[]),
+                };
+                self.emit(pk, &mut out);
+            }
+            inst::WRITE => {
+                let Some(a) = u16_at(0) else {
+                    let pk = protocol::status(p.id, status_error::DATA_LENGTH, &[]);
+                    self.emit(pk, &mut out);
+                    return out;
+                };
+                for id in ids {
+                    let s = self.servos.get_mut(&id).unwrap();
+                    let code = s.write(a, &p.params[2..]);
+                    let e = code | s.error_byte();
+                    if p.id != BROADCAST_ID {
+                        let pk = protocol::status(id, e, &[]);
+                        self.emit(pk, &mut out);
+                    }
+                }
+            }
+            inst::SYNC_READ if p.id == BROADCAST_ID => {
+                if let (Some(a), Some(n)) = (u16_at(0), u16_at(2)) {
+                    let (a, n) = (a as usize, n as usize);
+                    for &id in &p.params[4..] {
+                        if let Some(s) = self.servos.get(&id) {
+                            if a + n <= addr::TABLE_SIZE {
+                                let pk = protocol::status(id, s.error_byte(), &s.memory[a..a + n]);
+                                self.emit(pk, &mut out);
+                            }
+                        }
+                    }
+                }
+            }
+            inst::SYNC_WRITE if p.id == BROADCAST_ID => {
+                if let (Some(a), Some(n)) = (u16_at(0), u16_at(2)) {
+                    let n = n as usize;
+                    for chunk in p.params[4..].chunks(n + 1) {
+                        if chunk.len() == n + 1 {
+                            if let Some(s) = self.servos.get_mut(&chunk[0]) {
+                                s.write(a, &chunk[1..]);
+                            }
+                        }
+                    }
+                }
+            }
+            inst::REBOOT if p.id != BROADCAST_ID => {
+                let s = self.servos.get_mut(&p.id).unwrap();
+                s.memory[addr::HARDWARE_ERROR_STATUS as usize] = 0;
+                s.memory[addr::TORQUE_ENABLE as usize] = 0;
+                let pk = protocol::status(p.id, 0, &[]);
+                self.emit(pk, &mut out);
+            }
+            _ => {
+                if p.id != BROADCAST_ID {
+                    let pk = protocol::status(p.id, status_error::INSTRUCTION, &[]);
+                    self.emit(pk, &mut out);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Virtual servos answering on a pseudo-terminal, on their own thread until dropped.
+pub struct VirtualServos {
+    state: Arc<Mutex<State>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    path: PathBuf,
+    /// The client side, kept open so the master never sees a hang-up between clients.
+    _slave: SerialPort,
+}
+
+impl std::fmt::Debug for VirtualServos {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VirtualServos")
+            .field("path", &self.path)
+            .finish()
+    }
+}
+
+impl VirtualServos {
+    /// Starts servos of `model` with these IDs on a new pseudo-terminal.
+    pub fn spawn(ids: &[u8], model: ServoModel) -> io::Result<Self> {
+        let (master, slave) = SerialPort::pair()?;
+        let path = pty_path(&slave)?;
+        let mut state = State::default();
+        for &id in ids {
+            state.servos.insert(id, ServoTable::new(id, model));
+        }
+        let state = Arc::new(Mutex::new(state));
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let (state, stop) = (state.clone(), stop.clone());
+            std::thread::Builder::new()
+                .name("virtual-servos".into())
+                .spawn(move || respond(master, state, stop))?
+        };
+        Ok(VirtualServos {
+            state,
+            stop,
+            thread: Some(thread),
+            path,
+            _slave: slave,
+        })
+    }
+
+    /// The client side's device path (`/dev/pts/N`), to open like a USB serial adapter.
+    pub fn path(&self) -> &std::path::Path {
+        &self.path
+    }
+
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Runs `f` on one servo's table (panics if there is no such servo).
+    pub fn with_servo<T>(&self, id: u8, f: impl FnOnce(&mut ServoTable) -> T) -> T {
+        f(self
+            .lock()
+            .servos
+            .get_mut(&id)
+            .expect("no such virtual servo"))
+    }
+
+    /// Changes the fault switches.
+    pub fn faults(&self, f: impl FnOnce(&mut Faults)) {
+        f(&mut self.lock().faults)
+    }
+
+    /// Takes a servo off the bus (it no longer answers anything); returns its table.
+    pub fn remove(&self, id: u8) -> Option<ServoTable> {
+        self.lock().servos.remove(&id)
+    }
+
+    /// Puts a servo (back) on the bus.
+    pub fn insert(&self, id: u8, table: ServoTable) {
+        self.lock().servos.insert(id, table);
+    }
+
+    /// The instruction packets received so far (and clears the log).
+    pub fn take_log(&self) -> Vec<Received> {
+        std::mem::take(&mut self.lock().log)
+    }
+
+    /// How many instruction packets had a bad CRC (and were ignored, as a servo does).
+    pub fn bad_crc_count(&self) -> usize {
+        self.lock().bad_crc
+    }
+}
+
+impl Drop for VirtualServos {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The device path of a pty's slave side.
+fn pty_path(port: &SerialPort) -> io::Result<PathBuf> {
+    use std::os::unix::io::AsRawFd;
+    std::fs::read_link(format!("/proc/self/fd/{}", port.as_raw_fd()))
+}
+
+fn respond(mut port: SerialPort, state: Arc<Mutex<State>>, stop: Arc<AtomicBool>) {
+    let _ = port.set_read_timeout(Duration::from_millis(10));
+    let mut buf: Vec<u8> = Vec::new();
+    let mut chunk = [0u8; 512];
+    while !stop.load(Ordering::SeqCst) {
+        match port.read(&mut chunk) {
+            Ok(0) => continue,
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+            Err(e)
+                if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock =>
+            {
+                continue
+            }
+            Err(_) => {
+                // EIO while no client has the slave open: wait and retry.
+                std::thread::sleep(Duration::from_millis(5));
+                continue;
+            }
+        }
+        loop {
+            match protocol::parse(&buf) {
+                Parsed::Incomplete => break,
+                Parsed::Garbage(n) => {
+                    buf.drain(..n);
+                }
+                Parsed::BadCrc { consumed, .. } => {
+                    buf.drain(..consumed);
+                    state.lock().unwrap_or_else(|e| e.into_inner()).bad_crc += 1;
+                }
+                Parsed::Packet(p, consumed) => {
+                    buf.drain(..consumed);
+                    if p.instruction == inst::STATUS {
+                        continue; // our own echo would never come back on a pty; ignore
+                    }
+                    let out = state.lock().unwrap_or_else(|e| e.into_inner()).handle(p);
+                    if !out.is_empty() && port.write_all(&out).is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+}
