@@ -5,9 +5,47 @@
 //! linfa), and a fitted model implementing [`Classifier`] (`predict_proba`, serialization).
 //! Fitting goes through [`Trainer`], so that the recognition pipeline can train any of them,
 //! including the neural networks of `proprio-neural`, without knowing which.
+//!
+//! * [`RandomForest`] (kind `rf`): scikit-learn's `RandomForestClassifier` defaults.
+//! * [`Svm`] (kind `svm`): RBF C-SVC with Platt probabilities, scikit-learn's `SVC` defaults.
+//!
+//! [`decode`] reads back the bytes of [`Classifier::to_bytes`] given the kind.
 
 mod classifier;
+mod forest;
+mod svm;
+#[cfg(test)]
+mod testutil;
 
 pub use classifier::{
-    argmax, balanced_class_weights, Classifier, ModelError, TrainingSet, Trainer,
+    argmax, balanced_class_weights, Classifier, ModelError, Trainer, TrainingSet,
 };
+pub use forest::{MaxFeatures, RandomForest, RandomForestParams, RandomForestValidParams};
+pub use svm::{Gamma, Svm, SvmParams, SvmValidParams};
+
+/// Reads a model of this crate from its kind (`"rf"`, `"svm"`) and the bytes of
+/// [`Classifier::to_bytes`]; `None` for a kind this crate does not know (e.g. a neural network,
+/// which its own crate decodes).
+pub fn decode(kind: &str, bytes: &[u8]) -> Option<Result<Box<dyn Classifier>, ModelError>> {
+    match kind {
+        "rf" => Some(RandomForest::from_bytes(bytes).map(|m| Box::new(m) as Box<dyn Classifier>)),
+        "svm" => Some(Svm::from_bytes(bytes).map(|m| Box::new(m) as Box<dyn Classifier>)),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn decode_knows_its_kinds_only() {
+        assert!(super::decode("tcn", &[1, 2, 3]).is_none());
+        assert!(matches!(
+            super::decode("rf", &[1, 2, 3]),
+            Some(Err(super::ModelError::Corrupt(_)))
+        ));
+        assert!(matches!(
+            super::decode("svm", &[]),
+            Some(Err(super::ModelError::Corrupt(_)))
+        ));
+    }
+}
