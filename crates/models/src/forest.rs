@@ -65,6 +65,10 @@ impl MaxFeatures {
 /// Splits use the Gini impurity; probabilities are the mean over trees of each leaf's weighted
 /// class fractions. Training runs on the current rayon thread pool.
 ///
+/// Class weights (`--class-weight balanced`) act as scikit-learn ≥ 1.7's sample weights: with
+/// bootstrap, each tree draws windows with probability proportional to their class weight (a
+/// balanced bootstrap); without it, they weigh the Gini impurity and the leaf fractions.
+///
 /// ```
 /// use proprio_data::Windows;
 /// use proprio_models::{Classifier, MaxFeatures, RandomForest, Trainer, TrainingSet};
@@ -266,6 +270,25 @@ impl RandomForestValidParams {
             min_samples_split: p.min_samples_split,
             min_samples_leaf: p.min_samples_leaf,
             bootstrap: p.bootstrap,
+            weighted_draw: data.class_weight.map(|_| {
+                let mut members = vec![Vec::new(); data.n_classes];
+                for (i, &l) in labels.iter().enumerate() {
+                    members[l as usize].push(i as u32);
+                }
+                let mass: Vec<f64> = (0..data.n_classes)
+                    .map(|c| class_weight[c] * members[c].len() as f64)
+                    .collect();
+                let total: f64 = mass.iter().sum();
+                let mut acc = 0.0;
+                let cdf = mass
+                    .iter()
+                    .map(|m| {
+                        acc += m / total;
+                        acc
+                    })
+                    .collect();
+                (members, cdf)
+            }),
         };
         // `collect` keeps tree order, and each tree depends on (seed, index) alone.
         let trees: Vec<Tree> = (0..p.n_trees)
@@ -562,11 +585,14 @@ struct GrowContext<'a, T> {
     min_samples_split: usize,
     min_samples_leaf: usize,
     bootstrap: bool,
+    /// With class weights: the windows of each class and the cumulative probability of
+    /// drawing each class in a bootstrap (weight × count, normalized).
+    weighted_draw: Option<(Vec<Vec<u32>>, Vec<f64>)>,
 }
 
 /// Buffers reused from node to node and tree to tree on one thread.
 struct Workspace {
-    /// Window weight in the current tree (bootstrap count × class weight).
+    /// Window weight in the current tree (bootstrap count, or class weight without bootstrap).
     weight: Vec<f64>,
     /// Windows of the current tree, grouped by node, in increasing order within a node (so
     /// that gathering a feature walks its column forwards, which is what keeps the gather
@@ -646,11 +672,37 @@ fn grow_tree<T: Rank>(ctx: &GrowContext<'_, T>, ws: &mut Workspace, rng: &mut Ch
     let k = ctx.n_classes;
     ws.weight.iter_mut().for_each(|w| *w = 0.0);
     if ctx.bootstrap {
-        for _ in 0..n {
-            ws.weight[rng.random_range(0..n)] += 1.0;
+        match &ctx.weighted_draw {
+            None => {
+                for _ in 0..n {
+                    ws.weight[rng.random_range(0..n)] += 1.0;
+                }
+            }
+            // As scikit-learn (≥ 1.7): with sample weights the bootstrap draws windows with
+            // probability proportional to their weight, and the tree weighs them by their
+            // count alone. Drawing the class first, then a window of it, is the same
+            // distribution, since all windows of a class weigh the same.
+            Some((members, cdf)) => {
+                for _ in 0..n {
+                    let u: f64 = rng.random();
+                    let c = cdf.partition_point(|&x| x <= u).min(k - 1);
+                    // Rounding can leave `u` past the last class of positive mass.
+                    let c = if members[c].is_empty() || ctx.class_weight[c] <= 0.0 {
+                        (0..k)
+                            .rposition(|j| !members[j].is_empty() && ctx.class_weight[j] > 0.0)
+                            .unwrap_or(c)
+                    } else {
+                        c
+                    };
+                    let of_class = &members[c];
+                    ws.weight[of_class[rng.random_range(0..of_class.len())] as usize] += 1.0;
+                }
+            }
         }
     } else {
-        ws.weight.iter_mut().for_each(|w| *w = 1.0);
+        for i in 0..n {
+            ws.weight[i] = ctx.class_weight[ctx.labels[i] as usize];
+        }
     }
     // The feature order is permuted in place by the draws: reset it, or a tree would depend on
     // the trees grown before it on the same thread.
@@ -659,11 +711,9 @@ fn grow_tree<T: Rank>(ctx: &GrowContext<'_, T>, ws: &mut Workspace, rng: &mut Ch
     }
     ws.samples.clear();
     for i in 0..n {
-        let w = ws.weight[i] * ctx.class_weight[ctx.labels[i] as usize];
-        ws.weight[i] = w;
         // As scikit-learn, windows of weight 0 (out of bag, or of a zero-weight class) are
         // not part of the tree at all: they count in no `min_samples_*`.
-        if w > 0.0 {
+        if ws.weight[i] > 0.0 {
             ws.samples.push(i as u32);
         }
     }
