@@ -1,0 +1,170 @@
+//! The fitted classifier: architecture + weights, inference on the CPU backend.
+
+use burn::tensor::{Device, Tensor};
+use proprio_data::Windows;
+use proprio_models::{Classifier, ModelError};
+use serde::{Deserialize, Serialize};
+
+use crate::nets::{AnyNet, Arch};
+use crate::params::Network;
+use crate::train::{batch_tensor, TrainReport};
+
+/// Windows per inference batch.
+const PREDICT_BATCH: usize = 256;
+const BUNDLE_VERSION: u32 = 1;
+
+#[derive(Serialize, Deserialize)]
+struct Bundle {
+    version: u32,
+    arch: Arch,
+    best_epoch: usize,
+    epochs_run: usize,
+    weights: Vec<Vec<f32>>,
+}
+
+/// A fitted FC-NN, LSTM or TCN.
+///
+/// Holds the architecture and the weights (`f32`, as trained) and an inference copy of the
+/// network on burn's CPU backend; the network's tensors are immutable and shared, so
+/// `predict_proba` runs concurrently from several threads without a lock.
+#[derive(Debug)]
+pub struct NeuralClassifier {
+    arch: Arch,
+    weights: Vec<Vec<f32>>,
+    report: TrainReport,
+    epochs_run: usize,
+    net: AnyNet,
+    dev: Device,
+}
+
+impl NeuralClassifier {
+    pub(crate) fn new(
+        arch: Arch,
+        weights: Vec<Vec<f32>>,
+        report: TrainReport,
+        epochs_run: usize,
+    ) -> Result<Self, ModelError> {
+        let dev = Device::flex();
+        let net = AnyNet::load(&arch, &weights, &dev).map_err(ModelError::Corrupt)?;
+        Ok(NeuralClassifier {
+            arch,
+            weights,
+            report,
+            epochs_run,
+            net,
+            dev,
+        })
+    }
+
+    pub fn network(&self) -> Network {
+        self.arch.network
+    }
+
+    /// Per-epoch figures of the fit (empty for a model loaded from bytes).
+    pub fn report(&self) -> &TrainReport {
+        &self.report
+    }
+
+    /// Epoch whose weights were kept, and the number of epochs run.
+    pub fn best_epoch(&self) -> (usize, usize) {
+        (self.report.best_epoch, self.epochs_run)
+    }
+
+    /// Number of trainable parameters.
+    pub fn n_params(&self) -> usize {
+        self.weights.iter().map(Vec::len).sum()
+    }
+
+    /// Raw logits `[n, m]` of the windows (row-major).
+    pub fn logits(&self, windows: &Windows) -> Vec<f32> {
+        assert_eq!(
+            (windows.w, windows.c),
+            (self.arch.w, self.arch.c),
+            "window shape differs from the one the {} was fitted on",
+            self.arch.network
+        );
+        let idx: Vec<usize> = (0..windows.len()).collect();
+        let mut out = Vec::with_capacity(windows.len() * self.arch.n_classes);
+        for chunk in idx.chunks(PREDICT_BATCH) {
+            let x = batch_tensor(windows, chunk, &self.dev);
+            let logits = self.net.forward(x);
+            out.extend(
+                logits
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .expect("f32 logits"),
+            );
+        }
+        out
+    }
+
+    /// Features of every time step of the TCN's last block, `[n, filters, w]` (row-major);
+    /// `None` for other networks.
+    pub fn tcn_features(&self, windows: &Windows) -> Option<Vec<f32>> {
+        let AnyNet::Tcn(tcn) = &self.net else {
+            return None;
+        };
+        let idx: Vec<usize> = (0..windows.len()).collect();
+        let x: Tensor<3> = batch_tensor(windows, &idx, &self.dev);
+        Some(
+            tcn.features(x, None)
+                .into_data()
+                .try_into_vec::<f32>()
+                .expect("f32"),
+        )
+    }
+
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
+        let b: Bundle =
+            postcard::from_bytes(bytes).map_err(|e| ModelError::Corrupt(format!("neural: {e}")))?;
+        if b.version != BUNDLE_VERSION {
+            return Err(ModelError::Corrupt(format!(
+                "neural bundle version {} (this build reads {BUNDLE_VERSION})",
+                b.version
+            )));
+        }
+        let report = TrainReport {
+            best_epoch: b.best_epoch,
+            ..Default::default()
+        };
+        NeuralClassifier::new(b.arch, b.weights, report, b.epochs_run)
+    }
+}
+
+impl Classifier for NeuralClassifier {
+    fn kind(&self) -> &'static str {
+        self.arch.network.kind()
+    }
+
+    fn n_classes(&self) -> usize {
+        self.arch.n_classes
+    }
+
+    fn input_shape(&self) -> (usize, usize) {
+        (self.arch.w, self.arch.c)
+    }
+
+    fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
+        let m = self.arch.n_classes;
+        let logits = self.logits(windows);
+        let mut out = Vec::with_capacity(logits.len());
+        for row in logits.chunks(m) {
+            let max = row.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b as f64));
+            let e: Vec<f64> = row.iter().map(|&x| (x as f64 - max).exp()).collect();
+            let s: f64 = e.iter().sum();
+            out.extend(e.iter().map(|v| v / s));
+        }
+        out
+    }
+
+    fn to_bytes(&self) -> Vec<u8> {
+        postcard::to_stdvec(&Bundle {
+            version: BUNDLE_VERSION,
+            arch: self.arch.clone(),
+            best_epoch: self.report.best_epoch,
+            epochs_run: self.epochs_run,
+            weights: self.weights.clone(),
+        })
+        .expect("serialize neural bundle")
+    }
+}

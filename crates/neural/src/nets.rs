@@ -1,0 +1,576 @@
+//! The three networks as burn modules, written from tensor operations so that weight
+//! initialisation and dropout masks come from this crate's seeded generators (burn's own
+//! generators are process-global, which would make concurrent fits irreproducible).
+
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::module::conv1d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, RngCore};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::params::{L1Scope, Network};
+
+/// Everything needed to rebuild a network before loading its weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Arch {
+    pub network: Network,
+    /// Window length and channels.
+    pub w: usize,
+    pub c: usize,
+    pub n_classes: usize,
+    pub layers: Vec<usize>,
+    pub dilations: Vec<usize>,
+    pub kernel_size: usize,
+}
+
+/// Seeded Glorot-uniform initialiser (Keras' default for kernels); biases start at zero.
+pub(crate) struct Init {
+    pub rng: ChaCha8Rng,
+}
+
+impl Init {
+    fn uniform(&mut self, n: usize, limit: f64) -> Vec<f32> {
+        (0..n)
+            .map(|_| (self.rng.random::<f64>() * 2.0 - 1.0) as f32 * limit as f32)
+            .collect()
+    }
+    fn glorot(&mut self, n: usize, fan_in: usize, fan_out: usize) -> Vec<f32> {
+        self.uniform(n, (6.0 / (fan_in + fan_out) as f64).sqrt())
+    }
+}
+
+fn param<const D: usize>(values: Vec<f32>, shape: [usize; D], dev: &Device) -> Param<Tensor<D>> {
+    Param::from_data(TensorData::new(values, shape), dev)
+}
+
+/// Inverted dropout with masks drawn from a seeded generator; `None` at inference.
+pub(crate) struct Dropper {
+    pub rng: ChaCha8Rng,
+    pub p: f64,
+}
+
+impl Dropper {
+    /// An inverted-dropout mask of `shape` (`None` when `p` is 0).
+    fn mask<const D: usize>(&mut self, shape: [usize; D], dev: &Device) -> Option<Tensor<D>> {
+        if self.p <= 0.0 {
+            return None;
+        }
+        let n: usize = shape.iter().product();
+        let threshold = (self.p * 4294967296.0) as u64;
+        let keep = (1.0 / (1.0 - self.p)) as f32;
+        let mask: Vec<f32> = (0..n)
+            .map(|_| {
+                if (self.rng.next_u32() as u64) < threshold {
+                    0.0
+                } else {
+                    keep
+                }
+            })
+            .collect();
+        Some(Tensor::<D>::from_data(TensorData::new(mask, shape), dev))
+    }
+
+    /// `x * mask`, the mask of shape `mask_shape` (broadcast over dimensions of size 1).
+    fn apply<const D: usize>(&mut self, x: Tensor<D>, mask_shape: [usize; D]) -> Tensor<D> {
+        match self.mask(mask_shape, &x.device()) {
+            Some(m) => x * m,
+            None => x,
+        }
+    }
+}
+
+fn drop_opt<const D: usize>(
+    drop: &mut Option<&mut Dropper>,
+    x: Tensor<D>,
+    mask_shape: [usize; D],
+) -> Tensor<D> {
+    match drop {
+        Some(d) => d.apply(x, mask_shape),
+        None => x,
+    }
+}
+
+/// Fully-connected layer `x·W + b`, `W` of shape `[in, out]`.
+#[derive(Module, Debug)]
+pub(crate) struct Dense {
+    pub w: Param<Tensor<2>>,
+    pub b: Param<Tensor<1>>,
+}
+
+impl Dense {
+    fn new(n_in: usize, n_out: usize, init: &mut Init, dev: &Device) -> Self {
+        Dense {
+            w: param(init.glorot(n_in * n_out, n_in, n_out), [n_in, n_out], dev),
+            b: param(vec![0.0; n_out], [n_out], dev),
+        }
+    }
+    fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        x.matmul(self.w.val()) + self.b.val().unsqueeze::<2>()
+    }
+    fn l1(&self) -> Tensor<1> {
+        self.w.val().abs().sum()
+    }
+}
+
+/// A network: window batch `[batch, w, c]` to class logits `[batch, m]`.
+pub(crate) trait Net: Module {
+    fn forward(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<2>;
+    /// `Σ|w|` over the weights the scope covers.
+    fn l1(&self, scope: L1Scope) -> Tensor<1>;
+}
+
+// ---------------------------------------------------------------- FC-NN
+
+#[derive(Module, Debug)]
+pub(crate) struct Fcnn {
+    pub hidden: Vec<Dense>,
+    pub head: Dense,
+}
+
+impl Fcnn {
+    pub fn new(arch: &Arch, init: &mut Init, dev: &Device) -> Self {
+        let mut n_in = arch.w * arch.c;
+        let mut hidden = Vec::new();
+        for &n in &arch.layers {
+            hidden.push(Dense::new(n_in, n, init, dev));
+            n_in = n;
+        }
+        let head = Dense::new(n_in, arch.n_classes, init, dev);
+        Fcnn { hidden, head }
+    }
+}
+
+impl Net for Fcnn {
+    fn forward(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<2> {
+        let [b, w, c] = x.dims();
+        let mut h = x.reshape([b, w * c]);
+        for layer in &self.hidden {
+            h = relu(layer.forward(h));
+            let shape = h.dims();
+            h = drop_opt(&mut drop, h, shape);
+        }
+        self.head.forward(h)
+    }
+    fn l1(&self, scope: L1Scope) -> Tensor<1> {
+        let mut s = self.head.l1();
+        if scope == L1Scope::All {
+            for l in &self.hidden {
+                s = s + l.l1();
+            }
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------- LSTM
+
+/// One LSTM layer; the four gates (input, forget, output, cell) are fused in one matrix each
+/// for the input (`wx`, `[c, 4h]`) and the recurrent state (`wh`, `[h, 4h]`).
+#[derive(Module, Debug)]
+pub(crate) struct LstmLayer {
+    pub wx: Param<Tensor<2>>,
+    pub wh: Param<Tensor<2>>,
+    pub b: Param<Tensor<1>>,
+    pub hidden: usize,
+}
+
+impl LstmLayer {
+    fn new(n_in: usize, h: usize, init: &mut Init, dev: &Device) -> Self {
+        let mut bias = vec![0.0; 4 * h];
+        // Keras' unit_forget_bias: the forget gate starts open.
+        bias[h..2 * h].iter_mut().for_each(|v| *v = 1.0);
+        LstmLayer {
+            wx: param(init.glorot(n_in * 4 * h, n_in, 4 * h), [n_in, 4 * h], dev),
+            wh: param(
+                init.uniform(h * 4 * h, 1.0 / (h as f64).sqrt()),
+                [h, 4 * h],
+                dev,
+            ),
+            b: param(bias, [4 * h], dev),
+            hidden: h,
+        }
+    }
+
+    /// Per-step inputs `[b, c]` to per-step hidden states `[b, h]` (only the last one when
+    /// `last_only`). Steps stay separate tensors: slicing one `[b, t, ·]` tensor per step
+    /// would cost a full-size zero tensor per step in the backward pass.
+    fn forward(&self, xs: Vec<Tensor<2>>, last_only: bool) -> Vec<Tensor<2>> {
+        let h = self.hidden;
+        let (wx, wh) = (self.wx.val(), self.wh.val());
+        let bias = self.b.val().unsqueeze::<2>();
+        let mut hs: Option<Tensor<2>> = None;
+        let mut cs: Option<Tensor<2>> = None;
+        let mut outs = Vec::with_capacity(if last_only { 1 } else { xs.len() });
+        for x in xs {
+            let mut g = x.matmul(wx.clone()) + bias.clone();
+            if let Some(hp) = &hs {
+                g = g + hp.clone().matmul(wh.clone());
+            }
+            let sig = sigmoid(g.clone().narrow(1, 0, 3 * h));
+            let cand = tanh(g.narrow(1, 3 * h, h));
+            let i = sig.clone().narrow(1, 0, h);
+            let o = sig.clone().narrow(1, 2 * h, h);
+            let c_new = match cs {
+                Some(cp) => sig.narrow(1, h, h) * cp + i * cand,
+                None => i * cand,
+            };
+            let h_new = o * tanh(c_new.clone());
+            if !last_only {
+                outs.push(h_new.clone());
+            }
+            cs = Some(c_new);
+            hs = Some(h_new);
+        }
+        if last_only {
+            outs.push(hs.expect("window of at least one step"));
+        }
+        outs
+    }
+}
+
+#[derive(Module, Debug)]
+pub(crate) struct LstmNet {
+    pub layers: Vec<LstmLayer>,
+    pub head: Dense,
+}
+
+impl LstmNet {
+    pub fn new(arch: &Arch, init: &mut Init, dev: &Device) -> Self {
+        let mut n_in = arch.c;
+        let mut layers = Vec::new();
+        for &h in &arch.layers {
+            layers.push(LstmLayer::new(n_in, h, init, dev));
+            n_in = h;
+        }
+        let head = Dense::new(n_in, arch.n_classes, init, dev);
+        LstmNet { layers, head }
+    }
+}
+
+impl Net for LstmNet {
+    fn forward(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<2> {
+        let n = self.layers.len();
+        let [b, t, c] = x.dims();
+        // Keras' LSTM `dropout`: one mask per sequence on each layer's inputs.
+        let x = drop_opt(&mut drop, x, [b, 1, c]);
+        let mut xs: Vec<Tensor<2>> = (0..t)
+            .map(|s| x.clone().narrow(1, s, 1).reshape([b, c]))
+            .collect();
+        for (k, layer) in self.layers.iter().enumerate() {
+            if k > 0 {
+                if let Some(mask) = drop
+                    .as_deref_mut()
+                    .and_then(|d| d.mask([b, xs[0].dims()[1]], &xs[0].device()))
+                {
+                    xs = xs.into_iter().map(|x| x * mask.clone()).collect();
+                }
+            }
+            xs = layer.forward(xs, k + 1 == n);
+        }
+        self.head.forward(xs.pop().expect("last hidden state"))
+    }
+    fn l1(&self, scope: L1Scope) -> Tensor<1> {
+        let mut s = self.head.l1();
+        if scope == L1Scope::All {
+            for l in &self.layers {
+                s = s + l.wx.val().abs().sum() + l.wh.val().abs().sum();
+            }
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------- TCN
+
+/// Causal dilated 1-D convolution: `(k - 1)·d` zeros on the left, none on the right, so the
+/// output at step `t` depends on inputs `≤ t` only. Weight `[out, in, k]`.
+#[derive(Module, Debug)]
+pub(crate) struct CausalConv {
+    pub w: Param<Tensor<3>>,
+    pub b: Param<Tensor<1>>,
+    pub kernel: usize,
+    pub dilation: usize,
+}
+
+impl CausalConv {
+    fn new(n_in: usize, n_out: usize, k: usize, d: usize, init: &mut Init, dev: &Device) -> Self {
+        CausalConv {
+            w: param(
+                init.glorot(n_out * n_in * k, n_in * k, n_out * k),
+                [n_out, n_in, k],
+                dev,
+            ),
+            b: param(vec![0.0; n_out], [n_out], dev),
+            kernel: k,
+            dilation: d,
+        }
+    }
+    fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        let pad = (self.kernel - 1) * self.dilation;
+        let opts = ConvOptions::new_with_padding([1], [(pad, 0)], [self.dilation], 1);
+        conv1d(x, self.w.val(), Some(self.b.val()), opts)
+    }
+    fn l1(&self) -> Tensor<1> {
+        self.w.val().abs().sum()
+    }
+}
+
+/// Residual block: two causal convolutions (ReLU, spatial dropout after each), a 1×1
+/// convolution on the shortcut where the channel count changes, ReLU after the sum.
+#[derive(Module, Debug)]
+pub(crate) struct TcnBlock {
+    pub conv1: CausalConv,
+    pub conv2: CausalConv,
+    pub shortcut: Option<CausalConv>,
+}
+
+#[derive(Module, Debug)]
+pub(crate) struct Tcn {
+    pub blocks: Vec<TcnBlock>,
+    pub head: Dense,
+}
+
+impl Tcn {
+    pub fn new(arch: &Arch, init: &mut Init, dev: &Device) -> Self {
+        let k = arch.kernel_size;
+        let mut n_in = arch.c;
+        let mut blocks = Vec::new();
+        for (&f, &d) in arch.layers.iter().zip(&arch.dilations) {
+            let conv1 = CausalConv::new(n_in, f, k, d, init, dev);
+            let conv2 = CausalConv::new(f, f, k, d, init, dev);
+            let shortcut = (n_in != f).then(|| CausalConv::new(n_in, f, 1, 1, init, dev));
+            blocks.push(TcnBlock {
+                conv1,
+                conv2,
+                shortcut,
+            });
+            n_in = f;
+        }
+        let head = Dense::new(n_in, arch.n_classes, init, dev);
+        Tcn { blocks, head }
+    }
+
+    /// Features of every step, `[b, filters, t]`, from windows `[b, t, c]`.
+    pub fn features(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<3> {
+        let mut h = x.swap_dims(1, 2);
+        for blk in &self.blocks {
+            let mut y = relu(blk.conv1.forward(h.clone()));
+            let [b, f, _] = y.dims();
+            y = drop_opt(&mut drop, y, [b, f, 1]);
+            y = relu(blk.conv2.forward(y));
+            y = drop_opt(&mut drop, y, [b, f, 1]);
+            let res = match &blk.shortcut {
+                Some(conv) => conv.forward(h),
+                None => h,
+            };
+            h = relu(y + res);
+        }
+        h
+    }
+}
+
+impl Net for Tcn {
+    fn forward(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<2> {
+        let h = self.features(x, drop);
+        let [b, f, t] = h.dims();
+        self.head.forward(h.narrow(2, t - 1, 1).reshape([b, f]))
+    }
+    fn l1(&self, scope: L1Scope) -> Tensor<1> {
+        let mut s = self.head.l1();
+        if scope == L1Scope::All {
+            for blk in &self.blocks {
+                s = s + blk.conv1.l1() + blk.conv2.l1();
+                if let Some(sc) = &blk.shortcut {
+                    s = s + sc.l1();
+                }
+            }
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------- weights in and out
+
+/// All float parameters, in the module's visiting order.
+pub(crate) fn export_weights<M: Module>(m: &M) -> Vec<Vec<f32>> {
+    struct V(Vec<Vec<f32>>);
+    impl ModuleVisitor for V {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let data = param.val().into_data();
+            self.0.push(
+                data.convert::<f32>()
+                    .try_into_vec::<f32>()
+                    .expect("f32 parameter"),
+            );
+        }
+    }
+    let mut v = V(Vec::new());
+    m.visit(&mut v);
+    v.0
+}
+
+/// Replaces the parameters, in visiting order, by `weights`; errors on a count or size
+/// mismatch.
+pub(crate) fn import_weights<M: Module>(
+    m: M,
+    weights: &[Vec<f32>],
+    dev: &Device,
+) -> Result<M, String> {
+    struct Mp<'a> {
+        weights: &'a [Vec<f32>],
+        next: usize,
+        dev: Device,
+        error: Option<String>,
+    }
+    impl ModuleMapper for Mp<'_> {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let k = self.next;
+            self.next += 1;
+            let Some(values) = self.weights.get(k) else {
+                self.error.get_or_insert(format!("missing parameter {k}"));
+                return param;
+            };
+            let dev = self.dev.clone();
+            let shape = param.lazy_shape();
+            if shape.num_elements() != values.len() {
+                self.error.get_or_insert(format!(
+                    "parameter {k} has {} values, the architecture needs {}",
+                    values.len(),
+                    shape.num_elements()
+                ));
+                return param;
+            }
+            let values = values.clone();
+            param.map(move |_| Tensor::from_data(TensorData::new(values, shape), &dev))
+        }
+    }
+    let mut mp = Mp {
+        weights,
+        next: 0,
+        dev: dev.clone(),
+        error: None,
+    };
+    let m = m.map(&mut mp);
+    if mp.next != weights.len() {
+        mp.error.get_or_insert(format!(
+            "{} parameters stored, the architecture has {}",
+            weights.len(),
+            mp.next
+        ));
+    }
+    match mp.error {
+        Some(e) => Err(e),
+        None => Ok(m),
+    }
+}
+
+/// One of the three networks, for inference.
+#[derive(Debug)]
+pub(crate) enum AnyNet {
+    Fcnn(Fcnn),
+    Lstm(LstmNet),
+    Tcn(Tcn),
+}
+
+impl AnyNet {
+    pub fn new(arch: &Arch, init: &mut Init, dev: &Device) -> Self {
+        match arch.network {
+            Network::Fcnn => AnyNet::Fcnn(Fcnn::new(arch, init, dev)),
+            Network::Lstm => AnyNet::Lstm(LstmNet::new(arch, init, dev)),
+            Network::Tcn => AnyNet::Tcn(Tcn::new(arch, init, dev)),
+        }
+    }
+
+    /// The network of `arch` with the given weights, on `dev`, in inference mode.
+    pub fn load(arch: &Arch, weights: &[Vec<f32>], dev: &Device) -> Result<Self, String> {
+        use rand::SeedableRng;
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(0),
+        };
+        Ok(match AnyNet::new(arch, &mut init, dev) {
+            AnyNet::Fcnn(m) => AnyNet::Fcnn(import_weights(m, weights, dev)?.no_grad()),
+            AnyNet::Lstm(m) => AnyNet::Lstm(import_weights(m, weights, dev)?.no_grad()),
+            AnyNet::Tcn(m) => AnyNet::Tcn(import_weights(m, weights, dev)?.no_grad()),
+        })
+    }
+
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<2> {
+        match self {
+            AnyNet::Fcnn(m) => m.forward(x, None),
+            AnyNet::Lstm(m) => m.forward(x, None),
+            AnyNet::Tcn(m) => m.forward(x, None),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn rand_vec(n: usize, seed: u64) -> Vec<f32> {
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        };
+        init.uniform(n, 1.0)
+    }
+
+    /// Gradients through a convolution with asymmetric (causal) padding equal those through
+    /// explicit left zero-padding and a valid convolution.
+    #[test]
+    fn backward_through_causal_padding() {
+        let dev = Device::flex().autodiff();
+        let (b, c, t, o, k, d) = (2, 3, 9, 4, 3, 2);
+        let pad = (k - 1) * d;
+        let xv = rand_vec(b * c * t, 1);
+        let wv = rand_vec(o * c * k, 2);
+        let gv = rand_vec(b * o * t, 3);
+        let run = |explicit: bool| {
+            let x =
+                Tensor::<3>::from_data(TensorData::new(xv.clone(), [b, c, t]), &dev).require_grad();
+            let w =
+                Tensor::<3>::from_data(TensorData::new(wv.clone(), [o, c, k]), &dev).require_grad();
+            let y = if explicit {
+                let z = Tensor::<3>::zeros([b, c, pad], &dev);
+                let xp = Tensor::cat(vec![z, x.clone()], 2);
+                conv1d(xp, w.clone(), None, ConvOptions::new([1], [0], [d], 1))
+            } else {
+                let opts = ConvOptions::new_with_padding([1], [(pad, 0)], [d], 1);
+                conv1d(x.clone(), w.clone(), None, opts)
+            };
+            assert_eq!(y.dims(), [b, o, t]);
+            let g = Tensor::<3>::from_data(TensorData::new(gv.clone(), [b, o, t]), &dev);
+            let grads = (y.clone() * g).sum().backward();
+            let gx = x
+                .grad(&grads)
+                .unwrap()
+                .into_data()
+                .try_into_vec::<f32>()
+                .unwrap();
+            let gw = w
+                .grad(&grads)
+                .unwrap()
+                .into_data()
+                .try_into_vec::<f32>()
+                .unwrap();
+            (y.into_data().try_into_vec::<f32>().unwrap(), gx, gw)
+        };
+        let (ya, gxa, gwa) = run(false);
+        let (yb, gxb, gwb) = run(true);
+        let close = |a: &[f32], b: &[f32]| {
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+            }
+        };
+        close(&ya, &yb);
+        close(&gxa, &gxb);
+        close(&gwa, &gwb);
+        // The gradient reaches every input step.
+        assert!(gxa.iter().all(|v| v.is_finite()));
+        assert!(gxa.iter().any(|v| *v != 0.0));
+    }
+}
