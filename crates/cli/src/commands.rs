@@ -95,14 +95,20 @@ pub fn train(
     let trainer = model.trainer()?;
     let cfg = pipeline.config();
     cfg.validate()?;
+    model.check_pipeline(&cfg)?;
     let ds = load(data, columns)?;
-    let pb = spinner(format!(
-        "training {} on {} episodes (window {}, stride {})",
-        trainer.kind(),
-        ds.len(),
-        cfg.window,
-        cfg.stride
-    ));
+    // Networks draw their own per-epoch bar.
+    let pb = if is_network(trainer.kind()) {
+        indicatif::ProgressBar::hidden()
+    } else {
+        spinner(format!(
+            "training {} on {} episodes (window {}, stride {})",
+            trainer.kind(),
+            ds.len(),
+            cfg.window,
+            cfg.stride
+        ))
+    };
     let result = fit(&ds, &cfg, trainer.as_ref());
     pb.finish_and_clear();
     let (recognizer, summary) = result?;
@@ -131,6 +137,10 @@ pub fn train(
         r.classes.join(", ")
     );
     Ok(())
+}
+
+fn is_network(kind: &str) -> bool {
+    matches!(kind, "fcnn" | "lstm" | "tcn")
 }
 
 fn print_filter_search(summary: &TrainSummary) {
@@ -223,6 +233,7 @@ pub fn cv(
     let trainer = model.trainer()?;
     let cfg = pipeline.config();
     cfg.validate()?;
+    model.check_pipeline(&cfg)?;
     let ds = load(data, columns)?;
     let pb = bar(folds as u64, format!("cross-validating {} by {group}", trainer.kind()));
     let report = cross_validate(&ds, &group, folds, &cfg, trainer.as_ref(), vote_windows, |_, f| {

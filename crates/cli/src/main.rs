@@ -4,6 +4,7 @@
 
 mod args;
 mod cmd_hand;
+mod cmd_sim;
 mod commands;
 mod progress;
 mod zoo;
@@ -95,6 +96,8 @@ enum Command {
         #[command(flatten)]
         columns: DataArgs,
     },
+    /// Simulate kinesthetic episodes of the hand with the physics simulator
+    Simulate(cmd_sim::SimulateArgs),
     /// Recognize step by step, as the hand would in real time: one line per step
     Recognize {
         /// Model file
@@ -130,6 +133,7 @@ fn main() -> ExitCode {
         Command::Cv { data, folds, vote_windows, json, model, pipeline, columns } => {
             commands::cv(&data, folds, vote_windows, json, &model, &pipeline, &columns)
         }
+        Command::Simulate(args) => cmd_sim::simulate(&args),
         Command::Recognize { model, data, episode, columns } => {
             commands::recognize(&model, &data, episode.as_deref(), &columns)
         }

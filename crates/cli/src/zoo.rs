@@ -1,8 +1,12 @@
 //! The classifiers this build knows: how to make a trainer from the command line, and how to
 //! read each kind back from a model file.
 
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
 use clap::{Args, ValueEnum};
 use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm, Trainer};
+use proprio_neural::{Network, NeuralParams};
 use proprio_recognition::Decoder;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -11,6 +15,12 @@ pub enum ModelKind {
     Rf,
     /// RBF support vector machine (C=1, gamma scale, Platt probabilities)
     Svm,
+    /// Fully-connected network: flattened window -> 128 -> 64 -> softmax
+    Fcnn,
+    /// LSTM: 128, 64, 32 units, last hidden state -> softmax
+    Lstm,
+    /// Temporal convolutional network: residual blocks of 256, 256, 128 filters, dilations 1, 2, 4
+    Tcn,
 }
 
 /// Classifier hyper-parameters (defaults: the paper's and scikit-learn's).
@@ -38,9 +48,44 @@ pub struct ModelArgs {
     /// SVM: RBF gamma: scale, auto, or a value
     #[arg(long = "svm-gamma", default_value = "scale", value_name = "scale|auto|G")]
     pub svm_gamma: String,
+    /// Networks: maximum epochs (default 100)
+    #[arg(long, value_name = "N")]
+    pub epochs: Option<usize>,
+    /// Networks: batch size (default 32)
+    #[arg(long, value_name = "N")]
+    pub batch_size: Option<usize>,
+    /// Networks: early-stopping patience in epochs on validation loss (default 15)
+    #[arg(long, value_name = "N")]
+    pub patience: Option<usize>,
+    /// Networks: learning rate at the start and its floor, e.g. `1e-3,1e-6` (default: the paper's)
+    #[arg(long, value_name = "START,END", value_delimiter = ',', num_args = 2)]
+    pub lr: Vec<f64>,
+    /// Networks: dropout rate (default: the paper's per network)
+    #[arg(long, value_name = "P")]
+    pub dropout: Option<f64>,
+    /// Networks: L1 penalty factor (default: the paper's per network)
+    #[arg(long, value_name = "L")]
+    pub l1: Option<f64>,
+    /// Networks: device to train on: cpu, cuda, cuda:N (cuda needs the `cuda` build feature)
+    #[arg(long, default_value = "cpu", value_name = "DEV")]
+    pub device: String,
+    /// Networks: write per-epoch loss and accuracy as CSV
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
 }
 
 impl ModelArgs {
+    /// Sequence models read a window in time order: statistics are no sequence.
+    pub fn check_pipeline(&self, cfg: &proprio_recognition::PipelineConfig) -> anyhow::Result<()> {
+        if matches!(self.model, ModelKind::Lstm | ModelKind::Tcn) && !cfg.window_features.is_sequence() {
+            anyhow::bail!(
+                "--model {} reads windows as sequences: use --window-features raw (statistics suit rf, svm and fcnn)",
+                self.model.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
+            );
+        }
+        Ok(())
+    }
+
     pub fn trainer(&self) -> anyhow::Result<Box<dyn Trainer>> {
         Ok(match self.model {
             ModelKind::Rf => {
@@ -71,11 +116,41 @@ impl ModelArgs {
                 };
                 Box::new(Svm::params().c(self.svm_c).gamma(gamma).check()?)
             }
+            ModelKind::Fcnn | ModelKind::Lstm | ModelKind::Tcn => {
+                let net = match self.model {
+                    ModelKind::Fcnn => Network::Fcnn,
+                    ModelKind::Lstm => Network::Lstm,
+                    _ => Network::Tcn,
+                };
+                let mut p = NeuralParams::new(net)
+                    .device(self.device.parse()?)
+                    .log(self.log.clone())
+                    .progress(std::io::stderr().is_terminal());
+                if let Some(e) = self.epochs {
+                    p = p.epochs(e);
+                }
+                if let Some(b) = self.batch_size {
+                    p = p.batch_size(b);
+                }
+                if let Some(n) = self.patience {
+                    p = p.patience(n);
+                }
+                if let [start, end] = self.lr[..] {
+                    p = p.learning_rate(start, end);
+                }
+                if let Some(d) = self.dropout {
+                    p = p.dropout(d);
+                }
+                if let Some(l) = self.l1 {
+                    p = p.l1(l);
+                }
+                Box::new(p.check()?)
+            }
         })
     }
 }
 
 /// Decoders of every model kind this build can read.
 pub fn decoders() -> Vec<Decoder> {
-    vec![proprio_models::decode]
+    vec![proprio_models::decode, proprio_neural::decode]
 }

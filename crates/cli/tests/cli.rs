@@ -267,3 +267,30 @@ fn convert_ros2_bag() {
     assert!(stderr(&o).contains("2 episodes, 30 steps"), "{}", stderr(&o));
     assert!(stderr(&o).contains("classes cube"), "{}", stderr(&o));
 }
+
+#[test]
+fn networks_train_save_and_load_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = write_csv(dir.path(), "d.csv", 6, 30);
+    for model in ["fcnn", "lstm", "tcn"] {
+        let out = dir.path().join(format!("{model}.proprio"));
+        let log = dir.path().join(format!("{model}.csv"));
+        let mut args = vec![
+            "train", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "--model", model,
+            "--epochs", "3", "--log", log.to_str().unwrap(),
+        ];
+        args.extend(COLS);
+        args.extend(["--window", "10", "--stride", "5"]);
+        let o = run(&args);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let lines = std::fs::read_to_string(&log).unwrap().lines().count();
+        assert!((2..=4).contains(&lines), "{model}: header and at most 3 epochs, got {lines} lines");
+        let o = run(&["eval", "--model", out.to_str().unwrap(), "--data", data.to_str().unwrap(), "--json"]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+    }
+    let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", "x.proprio", "--model", "tcn", "--window-features", "stats"];
+    args.extend(COLS);
+    let o = run(&args);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--window-features raw"), "{}", stderr(&o));
+}

@@ -1,0 +1,159 @@
+//! Calibration check against the real OpenHand recordings: replays the recorded action plans on
+//! the simulated hand with the six OpenHand objects and compares the ranges of the actuator
+//! signals in the recordings' own units (normalised position, Present Current counts).
+//!
+//! `cargo run --release -p proprio-sim --example calibrate -- /work/shared/data/openhand/train.csv.gz [episodes per object]`
+
+use std::collections::BTreeMap;
+use std::io::Read;
+
+use proprio_sim::episode::{run_episode, EpisodeOptions, Session};
+use proprio_sim::hand::object_shape;
+use proprio_sim::*;
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn main() {
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "/work/shared/data/openhand/train.csv.gz".into());
+    let per_object: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(6);
+    let cfg = match std::env::var("CFG") {
+        Ok(p) => SimConfig::from_file(std::path::Path::new(&p)).unwrap(),
+        Err(_) => SimConfig::default(),
+    };
+    let regs = Registers::from_config(&cfg.actuator);
+    let scale = proprio_sim::plan::recorded_action_scale(&cfg);
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap())
+        .read_to_string(&mut text)
+        .unwrap();
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let h = rd.headers().unwrap().clone();
+    let c = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let (ce, co, cv, cp1, cp2, cl1, cl2, ca1, ca2, cs) = (
+        c("episode"),
+        c("object"),
+        c("variant"),
+        c("actuator_pos_1"),
+        c("actuator_pos_2"),
+        c("actuator_load_1"),
+        c("actuator_load_2"),
+        c("action_1"),
+        c("action_2"),
+        c("step"),
+    );
+    // real: per object, values of the first 100 steps of every episode; plans: first `per_object` episodes
+    let mut real: BTreeMap<String, [Vec<f64>; 4]> = BTreeMap::new();
+    let mut real_first: BTreeMap<String, [Vec<f64>; 4]> = BTreeMap::new();
+    let mut plans: BTreeMap<String, Vec<ActionPlan>> = BTreeMap::new();
+    let mut last_ep = String::new();
+    for r in rd.records() {
+        let r = r.unwrap();
+        if r.get(cv).unwrap() != r.get(co).unwrap() {
+            continue;
+        } // the later cyl30 set-ups
+        let step: usize = r.get(cs).unwrap().parse().unwrap();
+        if step > 100 {
+            continue;
+        }
+        let o = r.get(co).unwrap().to_string();
+        let f = |i: usize| r.get(i).unwrap().parse::<f64>().unwrap();
+        if step == 0 {
+            let e = real_first.entry(o.clone()).or_default();
+            e[0].push(f(cp1));
+            e[1].push(f(cp2));
+            e[2].push(f(cl1).abs());
+            e[3].push(f(cl2).abs());
+        }
+        let e = real.entry(o.clone()).or_default();
+        e[0].push(f(cp1));
+        e[1].push(f(cp2));
+        e[2].push(f(cl1).abs());
+        e[3].push(f(cl2).abs());
+        let ps = plans.entry(o.clone()).or_default();
+        if r.get(ce).unwrap() != last_ep {
+            last_ep = r.get(ce).unwrap().to_string();
+            if ps.len() < per_object {
+                ps.push(ActionPlan {
+                    name: last_ep.clone(),
+                    actions: Vec::new(),
+                });
+            } else {
+                last_ep = String::new();
+                continue;
+            }
+        }
+        if let Some(p) = ps.last_mut() {
+            if p.name == last_ep {
+                p.actions.push([f(ca1) * scale, f(ca2) * scale]);
+            }
+        }
+    }
+    println!("| object | signal | real p1 / p50 / p99 | sim p1 / p50 / p99 | real first state (median) | sim first state (median) | sim drops |");
+    println!("|---|---|---|---|---|---|---|");
+    for o in openhand_objects() {
+        let shape = object_shape(&o);
+        let mut sim: [Vec<f64>; 4] = Default::default();
+        let mut first: [Vec<f64>; 4] = Default::default();
+        let mut drops = 0;
+        let ps = &plans[&o.name];
+        for (k, p) in ps.iter().enumerate() {
+            let opts = EpisodeOptions {
+                plan: p.clone(),
+                session: Session::ideal(),
+                noise: true,
+            };
+            let ep = run_episode(&cfg, &shape, &opts, 1000 + k as u64);
+            if ep.end_reason == EndReason::Drop {
+                drops += 1;
+            }
+            for t in 0..ep.len() {
+                let s = ep.state(t);
+                let v = [
+                    regs.rad_to_normalized(s[0]),
+                    regs.rad_to_normalized(s[1]),
+                    (s[2] / regs.torque_constant / regs.current_per_count).abs(),
+                    (s[3] / regs.torque_constant / regs.current_per_count).abs(),
+                ];
+                for j in 0..4 {
+                    sim[j].push(v[j]);
+                    if t == 0 {
+                        first[j].push(v[j]);
+                    }
+                }
+            }
+        }
+        let re = real.get_mut(&o.name).unwrap();
+        let re_first = real_first.get_mut(&o.name).unwrap();
+        for (j, name) in [
+            "pos_1 (norm.)",
+            "pos_2 (norm.)",
+            "|load_1| (counts)",
+            "|load_2| (counts)",
+        ]
+        .iter()
+        .enumerate()
+        {
+            let (a, b, cc) = (
+                pct(&mut re[j], 0.01),
+                pct(&mut re[j], 0.5),
+                pct(&mut re[j], 0.99),
+            );
+            let (d, e, f) = (
+                pct(&mut sim[j], 0.01),
+                pct(&mut sim[j], 0.5),
+                pct(&mut sim[j], 0.99),
+            );
+            let sf = pct(&mut first[j], 0.5);
+            let rf = pct(&mut re_first[j], 0.5);
+            println!("| {} | {name} | {a:.3} / {b:.3} / {cc:.3} | {d:.3} / {e:.3} / {f:.3} | {rf:.3} | {sf:.3} | {drops}/{} |", o.name, ps.len());
+        }
+    }
+}

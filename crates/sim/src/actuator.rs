@@ -1,0 +1,160 @@
+//! Dynamixel XM430-W350 in position mode, and the conversions between physical units and the
+//! servo's raw registers.
+//!
+//! The model: the goal is followed by a velocity-limited profile; the firmware's proportional
+//! position loop sets the PWM duty `u = clamp(Kp·(profile − θ), ±1)` with
+//! `Kp = KPP/128 · (4096/2π) / 885` per radian (e-manual: output PWM = KPP/128 × error in pulses,
+//! 885 = 100 % PWM); the DC motor then gives `τ = τ_stall·(u − ω/ω₀)` (its linear speed–torque
+//! line), capped by the current limit `|τ| ≤ K_τ·I_lim`; the output shaft with the reflected
+//! rotor inertia `J` obeys `J·ω̇ = τ − τ_load`. Under load the present position therefore lags the
+//! goal by about `τ_load / (τ_stall·Kp)`. Present current is `τ / K_τ`, `K_τ = τ_stall/I_stall`.
+
+use std::f64::consts::TAU;
+
+use crate::config::ActuatorSection;
+
+/// Register conversions of an XM430 (and the OpenHand node's normalised position).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Registers {
+    pub counts_per_turn: u32,
+    pub current_per_count: f64,
+    /// N·m per A.
+    pub torque_constant: f64,
+    /// Turns per normalised position unit (OpenHand `max_close`).
+    pub normalized_travel: f64,
+}
+
+impl Registers {
+    pub fn from_config(a: &ActuatorSection) -> Self {
+        Registers {
+            counts_per_turn: a.counts_per_turn,
+            current_per_count: a.current_per_count,
+            torque_constant: a.stall_torque / a.stall_current,
+            normalized_travel: a.normalized_travel,
+        }
+    }
+    /// Present Position counts of an angle (rad), rounded to the nearest count.
+    pub fn rad_to_counts(&self, rad: f64) -> i64 {
+        (rad * self.counts_per_turn as f64 / TAU).round() as i64
+    }
+    pub fn counts_to_rad(&self, counts: i64) -> f64 {
+        counts as f64 * TAU / self.counts_per_turn as f64
+    }
+    /// Present Current counts of a torque (N·m) through the torque constant.
+    pub fn torque_to_current_counts(&self, torque: f64) -> i64 {
+        (torque / self.torque_constant / self.current_per_count).round() as i64
+    }
+    pub fn current_counts_to_torque(&self, counts: i64) -> f64 {
+        counts as f64 * self.current_per_count * self.torque_constant
+    }
+    /// The OpenHand node's normalised position (fraction of the configured travel) of an angle.
+    pub fn rad_to_normalized(&self, rad: f64) -> f64 {
+        rad / (TAU * self.normalized_travel)
+    }
+    pub fn normalized_to_rad(&self, n: f64) -> f64 {
+        n * TAU * self.normalized_travel
+    }
+}
+
+/// One servo's dynamic state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuator {
+    /// Output shaft angle, rad (0 = the open position where the tendon just gets taut).
+    pub theta: f64,
+    /// rad/s.
+    pub omega: f64,
+    /// Goal position, rad.
+    pub goal: f64,
+    /// Velocity-limited profile towards the goal, rad.
+    pub profile: f64,
+    /// Motor torque at the output of the last step, N·m (what the current sensor sees).
+    pub torque: f64,
+    kp: f64,
+    stall_torque: f64,
+    no_load_speed: f64,
+    torque_limit: f64,
+    velocity_limit: f64,
+    inertia: f64,
+}
+
+impl Actuator {
+    pub fn new(a: &ActuatorSection) -> Self {
+        let kt = a.stall_torque / a.stall_current;
+        Actuator {
+            theta: 0.0,
+            omega: 0.0,
+            goal: 0.0,
+            profile: 0.0,
+            torque: 0.0,
+            kp: a.position_p_gain / 128.0 * (a.counts_per_turn as f64 / TAU) / 885.0,
+            stall_torque: a.stall_torque,
+            no_load_speed: a.no_load_speed,
+            torque_limit: kt * a.current_limit,
+            velocity_limit: a.velocity_limit,
+            inertia: a.rotor_inertia,
+        }
+    }
+
+    /// Proportional gain, PWM fraction per rad.
+    pub fn kp(&self) -> f64 {
+        self.kp
+    }
+
+    /// Advances by `dt` against the load torque the tendon puts on the spool.
+    pub fn step(&mut self, dt: f64, load: f64) {
+        let dv = self.velocity_limit * dt;
+        self.profile += (self.goal - self.profile).clamp(-dv, dv);
+        let u = (self.kp * (self.profile - self.theta)).clamp(-1.0, 1.0);
+        let b = self.stall_torque / self.no_load_speed; // back-EMF damping, implicit
+        let mut omega = (self.inertia * self.omega + dt * (self.stall_torque * u - load))
+            / (self.inertia + dt * b);
+        let mut tau = self.stall_torque * u - b * omega;
+        if tau.abs() > self.torque_limit {
+            tau = self.torque_limit.copysign(tau);
+            omega = self.omega + dt * (tau - load) / self.inertia;
+        }
+        self.omega = omega;
+        self.theta += omega * dt;
+        self.torque = tau;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SimConfig;
+
+    #[test]
+    fn registers_round_trip() {
+        let r = Registers::from_config(&SimConfig::default().actuator);
+        assert_eq!(r.rad_to_counts(TAU), 4096);
+        assert!((r.counts_to_rad(2048) - std::f64::consts::PI).abs() < 1e-12);
+        // 2.3 A stall current ↔ 4.1 N·m.
+        assert_eq!(
+            r.torque_to_current_counts(4.1),
+            (2.3f64 / 0.00269).round() as i64
+        );
+        assert!((r.normalized_to_rad(r.rad_to_normalized(1.3)) - 1.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lags_under_load_and_tracks_free() {
+        let cfg = SimConfig::default();
+        let mut a = Actuator::new(&cfg.actuator);
+        a.goal = 0.5;
+        for _ in 0..5000 {
+            a.step(0.001, 0.0);
+        }
+        assert!((a.theta - 0.5).abs() < 1e-3, "free: {}", a.theta);
+        for _ in 0..5000 {
+            a.step(0.001, 0.5);
+        }
+        let lag = a.goal - a.theta;
+        let expect = 0.5 / (cfg.actuator.stall_torque * a.kp());
+        assert!(
+            (lag - expect).abs() < 0.05 * expect,
+            "lag {lag} vs {expect}"
+        );
+        assert!((a.torque - 0.5).abs() < 1e-6);
+    }
+}

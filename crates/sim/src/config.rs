@@ -1,0 +1,229 @@
+//! Simulator parameters: one documented TOML file (`config/default.toml`, embedded), optionally
+//! overridden key by key by a user file.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+
+/// The embedded default configuration, with the source of every value.
+pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSection {
+    pub dt: f64,
+    pub control_hz: f64,
+    pub length_unit: f64,
+    pub solver_iterations: usize,
+    pub contact_frequency: f64,
+    pub gravity: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandSection {
+    pub base_separation: f64,
+    pub palm_width: f64,
+    pub palm_thickness: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FingerSection {
+    pub proximal_length: f64,
+    pub distal_length: f64,
+    pub link_width: f64,
+    pub proximal_mass: f64,
+    pub distal_mass: f64,
+    pub pad_thickness: f64,
+    pub pad_friction: f64,
+    pub link_friction: f64,
+    pub rest_angle_proximal: f64,
+    pub rest_angle_distal: f64,
+    pub max_angle_proximal: f64,
+    pub max_angle_distal: f64,
+    pub spring_stiffness_proximal: f64,
+    pub spring_stiffness_distal: f64,
+    pub spring_preload: f64,
+    pub joint_damping: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TendonSection {
+    pub spool_radius: f64,
+    pub pulley_radius_proximal: f64,
+    pub pulley_radius_distal: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub slack: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSection {
+    pub stall_torque: f64,
+    pub stall_current: f64,
+    pub no_load_speed: f64,
+    pub position_p_gain: f64,
+    pub current_limit: f64,
+    pub velocity_limit: f64,
+    pub rotor_inertia: f64,
+    pub counts_per_turn: u32,
+    pub current_per_count: f64,
+    pub normalized_travel: f64,
+    pub recorded_action_gain: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspSection {
+    pub close_speed: f64,
+    pub load_threshold: f64,
+    pub close_timeout: f64,
+    pub retighten_time: f64,
+    pub retighten_max: f64,
+    pub settle_time: f64,
+    pub max_attempts: usize,
+    pub start_x: f64,
+    pub start_y: f64,
+    pub start_y_jitter: f64,
+    pub object_areal_density: f64,
+    pub object_friction: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeSection {
+    pub drop_no_contact_time: f64,
+    pub drop_below_tips: f64,
+    pub max_reruns: usize,
+    pub primitive_min_steps: usize,
+    pub primitive_max_steps: usize,
+    pub action_step: f64,
+    pub max_excursion: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSection {
+    pub position_noise_counts: f64,
+    pub current_noise_counts: f64,
+    pub session_angle_offset: f64,
+    pub session_torque_offset: f64,
+    pub session_torque_gain: f64,
+}
+
+/// All parameters of the simulator (see `config/default.toml` for units and sources).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    pub sim: SimSection,
+    pub hand: HandSection,
+    pub finger: FingerSection,
+    pub tendon: TendonSection,
+    pub actuator: ActuatorSection,
+    pub grasp: GraspSection,
+    pub episode: EpisodeSection,
+    pub sensor: SensorSection,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        toml::from_str(DEFAULT_TOML).expect("the embedded default configuration parses")
+    }
+}
+
+fn merge(base: &mut toml::Value, over: toml::Value) {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+impl SimConfig {
+    /// The defaults with the keys of `text` (TOML, any subset) replacing theirs.
+    pub fn from_toml_overrides(text: &str) -> Result<Self, SimError> {
+        let mut base: toml::Value = toml::from_str(DEFAULT_TOML).expect("default parses");
+        let over: toml::Value =
+            toml::from_str(text).map_err(|e| SimError::Config(e.to_string()))?;
+        merge(&mut base, over);
+        let cfg: SimConfig = base
+            .try_into()
+            .map_err(|e: toml::de::Error| SimError::Config(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Loads a user file (TOML) over the defaults.
+    pub fn from_file(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::Config(format!("{}: {e}", path.display())))?;
+        Self::from_toml_overrides(&text)
+            .map_err(|e| SimError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Physics steps per control step.
+    pub fn substeps(&self) -> usize {
+        ((1.0 / self.sim.control_hz) / self.sim.dt).round().max(1.0) as usize
+    }
+
+    pub fn validate(&self) -> Result<(), SimError> {
+        let pos = [
+            ("sim.dt", self.sim.dt),
+            ("sim.control_hz", self.sim.control_hz),
+            ("tendon.spool_radius", self.tendon.spool_radius),
+            ("tendon.stiffness", self.tendon.stiffness),
+            ("actuator.stall_torque", self.actuator.stall_torque),
+            ("actuator.stall_current", self.actuator.stall_current),
+            ("actuator.no_load_speed", self.actuator.no_load_speed),
+            ("actuator.rotor_inertia", self.actuator.rotor_inertia),
+            (
+                "actuator.current_per_count",
+                self.actuator.current_per_count,
+            ),
+            ("finger.proximal_length", self.finger.proximal_length),
+            ("finger.distal_length", self.finger.distal_length),
+        ];
+        for (k, v) in pos {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(SimError::Config(format!("{k} must be positive, got {v}")));
+            }
+        }
+        if self.episode.primitive_min_steps == 0
+            || self.episode.primitive_max_steps < self.episode.primitive_min_steps
+        {
+            return Err(SimError::Config(
+                "episode.primitive_{min,max}_steps invalid".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_and_overrides_merge() {
+        let d = SimConfig::default();
+        assert_eq!(d.finger.proximal_length, 0.0625);
+        let c = SimConfig::from_toml_overrides("[tendon]\nspool_radius = 0.01\n").unwrap();
+        assert_eq!(c.tendon.spool_radius, 0.01);
+        assert_eq!(c.tendon.stiffness, d.tendon.stiffness);
+        assert!(SimConfig::from_toml_overrides("[tendon]\nbogus = 1\n").is_err());
+        assert_eq!(d.substeps(), 100);
+    }
+}

@@ -1,0 +1,372 @@
+//! The planar hand: a fixed palm pointing down (gravity along −y), two opposing fingers of a
+//! proximal and a distal link on passive revolute joints with torsion springs and damping,
+//! high-friction pads on the distal links, one tendon per finger from the actuator spool over
+//! pulleys at both joints.
+//!
+//! Frame: origin at the palm centre between the proximal joints, x to the right, y up. Finger 1
+//! (left, x < 0) flexes counter-clockwise, finger 2 (right) clockwise; a joint's flexion angle
+//! `q` is positive towards the other finger.
+//!
+//! The tendon of finger i: with the spool angle θ (0 at the open position, tendon just taut),
+//! stretch `e = r_s·θ − r₁·(q₁ − q₁⁰) − r₂·(q₂ − q₂⁰) − slack`, tension `T = max(0, k·e + c·ė)`
+//! for `e > 0` (unilateral, stiff, damped), joint torques `τ₁ = r₁·T`, `τ₂ = r₂·T` (applied as
+//! equal and opposite torques on the two bodies of each joint), and the spool load `r_s·T`.
+//! Joint springs are rapier joint motors (force-based, target = open stop − preload), so the
+//! spring and damping are integrated implicitly; the joint limits are the finger's stops.
+//! The object's shape reaches the actuators only through contacts, the links and the tendons.
+
+use rapier2d::prelude::*;
+
+use crate::actuator::Actuator;
+use crate::config::SimConfig;
+use crate::objects::{is_convex, ObjectSpec};
+
+/// One finger's bodies and colliders.
+#[derive(Debug, Clone)]
+pub struct Finger {
+    pub proximal: RigidBodyHandle,
+    pub distal: RigidBodyHandle,
+    pub colliders: Vec<ColliderHandle>,
+    /// +1 for finger 1 (left), −1 for finger 2 (right).
+    pub side: f64,
+}
+
+/// Kinematic state of one finger.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerState {
+    /// Flexion angles (rad) of the proximal and distal joints.
+    pub q: [f64; 2],
+    /// Their rates, rad/s.
+    pub qd: [f64; 2],
+    /// Fingertip position (m).
+    pub tip: [f64; 2],
+}
+
+/// The grasped object's body.
+#[derive(Debug, Clone)]
+pub struct ObjectBody {
+    pub body: RigidBodyHandle,
+    pub collider: ColliderHandle,
+}
+
+/// Builds the collision shape of an object: one convex hull per convex part, a convex
+/// decomposition of each concave part, all in one compound.
+pub fn object_shape(spec: &ObjectSpec) -> SharedShape {
+    let mut pieces: Vec<(Pose, SharedShape)> = Vec::new();
+    for part in &spec.parts {
+        let pts: Vec<Vector> = part
+            .iter()
+            .map(|v| Vector::new(v[0] as f32, v[1] as f32))
+            .collect();
+        if is_convex(part) {
+            if let Some(s) = SharedShape::convex_hull(&pts) {
+                pieces.push((Pose::IDENTITY, s));
+            }
+        } else {
+            let n = pts.len() as u32;
+            let idx: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
+            let dec = SharedShape::convex_decomposition(&pts, &idx);
+            match dec.as_compound() {
+                Some(c) => pieces.extend(c.shapes().iter().cloned()),
+                None => pieces.push((Pose::IDENTITY, dec)),
+            }
+        }
+    }
+    if pieces.len() == 1 {
+        pieces.pop().unwrap().1
+    } else {
+        SharedShape::compound(pieces)
+    }
+}
+
+/// The simulated hand (and optionally an object).
+pub struct Hand {
+    pub cfg: SimConfig,
+    pub world: PhysicsWorld,
+    pub palm: RigidBodyHandle,
+    pub fingers: [Finger; 2],
+    pub actuators: [Actuator; 2],
+    pub object: Option<ObjectBody>,
+    /// Tendon tension of each finger at the last step, N.
+    pub tension: [f64; 2],
+    /// Simulated time, s.
+    pub time: f64,
+    q_open: [f64; 2],
+}
+
+fn v(x: f64, y: f64) -> Vector {
+    Vector::new(x as f32, y as f32)
+}
+
+fn build_finger(
+    world: &mut PhysicsWorld,
+    cfg: &SimConfig,
+    palm: RigidBodyHandle,
+    side: f64,
+) -> Finger {
+    let h = &cfg.hand;
+    let f = &cfg.finger;
+    let w = f.link_width;
+    let border = (0.3 * w).min(0.002);
+    let x0 = -side * h.base_separation / 2.0;
+    let a1 = side * f.rest_angle_proximal;
+    let a2 = side * (f.rest_angle_proximal + f.rest_angle_distal);
+    let prox = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .translation(v(x0, 0.0))
+            .rotation(a1 as f32)
+            .can_sleep(false),
+    );
+    let c1 = world.insert_collider(
+        ColliderBuilder::round_cuboid(
+            (w / 2.0 - border) as f32,
+            (f.proximal_length / 2.0 - border) as f32,
+            border as f32,
+        )
+        .translation(v(0.0, -f.proximal_length / 2.0))
+        .mass(f.proximal_mass as f32)
+        .friction(f.link_friction as f32),
+        Some(prox),
+    );
+    let j2 = [
+        x0 + f.proximal_length * a1.sin(),
+        -f.proximal_length * a1.cos(),
+    ];
+    let dist = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .translation(v(j2[0], j2[1]))
+            .rotation(a2 as f32)
+            .can_sleep(false),
+    );
+    let c2 = world.insert_collider(
+        ColliderBuilder::round_cuboid(
+            (w / 2.0 - border) as f32,
+            (f.distal_length / 2.0 - border) as f32,
+            border as f32,
+        )
+        .translation(v(0.0, -f.distal_length / 2.0))
+        .mass(f.distal_mass as f32)
+        .friction(f.link_friction as f32),
+        Some(dist),
+    );
+    let pad_len = 0.8 * f.distal_length;
+    let pr = f.pad_thickness * 0.25;
+    let c3 = world.insert_collider(
+        ColliderBuilder::round_cuboid(
+            (f.pad_thickness / 2.0 - pr) as f32,
+            (pad_len / 2.0 - pr) as f32,
+            pr as f32,
+        )
+        .translation(v(
+            side * (w / 2.0 + f.pad_thickness / 2.0 - 0.0005),
+            -f.distal_length * 0.55,
+        ))
+        .density(0.0)
+        .friction(f.pad_friction as f32)
+        .friction_combine_rule(CoefficientCombineRule::Max),
+        Some(dist),
+    );
+    let limits = |lo: f64, hi: f64| -> [f32; 2] {
+        if side > 0.0 {
+            [lo as f32, hi as f32]
+        } else {
+            [-hi as f32, -lo as f32]
+        }
+    };
+    let j_prox = RevoluteJointBuilder::new()
+        .local_anchor1(v(x0, 0.0))
+        .local_anchor2(v(0.0, 0.0))
+        .contacts_enabled(false)
+        .limits(limits(f.rest_angle_proximal, f.max_angle_proximal))
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(
+            (side * (f.rest_angle_proximal - f.spring_preload)) as f32,
+            f.spring_stiffness_proximal as f32,
+            f.joint_damping as f32,
+        );
+    world.insert_impulse_joint(palm, prox, j_prox);
+    let j_dist = RevoluteJointBuilder::new()
+        .local_anchor1(v(0.0, -f.proximal_length))
+        .local_anchor2(v(0.0, 0.0))
+        .contacts_enabled(false)
+        .limits(limits(f.rest_angle_distal, f.max_angle_distal))
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(
+            (side * (f.rest_angle_distal - f.spring_preload)) as f32,
+            f.spring_stiffness_distal as f32,
+            f.joint_damping as f32,
+        );
+    world.insert_impulse_joint(prox, dist, j_dist);
+    Finger {
+        proximal: prox,
+        distal: dist,
+        colliders: vec![c1, c2, c3],
+        side,
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl Hand {
+    /// A hand with open fingers (at their open stops), the actuators at 0, and no object.
+    pub fn new(cfg: &SimConfig) -> Hand {
+        let cfg = cfg.clone();
+        let mut world = PhysicsWorld::new();
+        world.gravity = v(0.0, -cfg.sim.gravity);
+        {
+            let ip = &mut world.integration_parameters;
+            ip.dt = cfg.sim.dt as f32;
+            ip.length_unit = cfg.sim.length_unit as f32;
+            ip.num_solver_iterations = cfg.sim.solver_iterations.max(1);
+            ip.contact_softness.natural_frequency = cfg.sim.contact_frequency as f32;
+            ip.static_contact_softness.natural_frequency = 2.0 * cfg.sim.contact_frequency as f32;
+        }
+        let h = &cfg.hand;
+        let (palm, _) = world.insert(
+            RigidBodyBuilder::fixed(),
+            ColliderBuilder::cuboid((h.palm_width / 2.0) as f32, (h.palm_thickness / 2.0) as f32)
+                .translation(v(0.0, h.palm_thickness / 2.0 + 0.004))
+                .friction(cfg.finger.link_friction as f32),
+        );
+        let f1 = build_finger(&mut world, &cfg, palm, 1.0);
+        let f2 = build_finger(&mut world, &cfg, palm, -1.0);
+        let actuators = [Actuator::new(&cfg.actuator), Actuator::new(&cfg.actuator)];
+        Hand {
+            q_open: [cfg.finger.rest_angle_proximal, cfg.finger.rest_angle_distal],
+            cfg,
+            world,
+            palm,
+            fingers: [f1, f2],
+            actuators,
+            object: None,
+            tension: [0.0; 2],
+            time: 0.0,
+        }
+    }
+
+    /// Joint angles, rates and fingertip of finger `i` (0 or 1).
+    pub fn finger_state(&self, i: usize) -> FingerState {
+        let f = &self.fingers[i];
+        let p = &self.world.bodies[f.proximal];
+        let d = &self.world.bodies[f.distal];
+        let (ap, ad) = (p.rotation().angle() as f64, d.rotation().angle() as f64);
+        let s = f.side;
+        let q = [s * wrap(ap), s * wrap(ad - ap)];
+        let (wp, wd) = (p.angvel() as f64, d.angvel() as f64);
+        let qd = [s * wp, s * (wd - wp)];
+        let o = d.translation();
+        let l = self.cfg.finger.distal_length;
+        let tip = [o.x as f64 + l * ad.sin(), o.y as f64 - l * ad.cos()];
+        FingerState { q, qd, tip }
+    }
+
+    /// Tendon stretch (m) and its rate of finger `i` for the current state.
+    pub fn tendon_stretch(&self, i: usize) -> (f64, f64) {
+        let t = &self.cfg.tendon;
+        let st = self.finger_state(i);
+        let a = &self.actuators[i];
+        let e = t.spool_radius * a.theta
+            - t.pulley_radius_proximal * (st.q[0] - self.q_open[0])
+            - t.pulley_radius_distal * (st.q[1] - self.q_open[1])
+            - t.slack;
+        let ed = t.spool_radius * a.omega
+            - t.pulley_radius_proximal * st.qd[0]
+            - t.pulley_radius_distal * st.qd[1];
+        (e, ed)
+    }
+
+    /// One physics step: tendon tensions from the spools and joints, joint torques, actuator
+    /// dynamics against the spool load, then the rigid-body step.
+    pub fn step(&mut self) {
+        let dt = self.cfg.sim.dt;
+        let (k, c) = (self.cfg.tendon.stiffness, self.cfg.tendon.damping);
+        let (r1, r2, rs) = (
+            self.cfg.tendon.pulley_radius_proximal,
+            self.cfg.tendon.pulley_radius_distal,
+            self.cfg.tendon.spool_radius,
+        );
+        for i in 0..2 {
+            let (e, ed) = self.tendon_stretch(i);
+            let tension = if e > 0.0 {
+                (k * e + c * ed).max(0.0)
+            } else {
+                0.0
+            };
+            self.tension[i] = tension;
+            let f = &self.fingers[i];
+            let s = f.side;
+            let (tp, td) = (s * (r1 - r2) * tension, s * r2 * tension);
+            let (hp, hd) = (f.proximal, f.distal);
+            let bp = &mut self.world.bodies[hp];
+            bp.reset_torques(false);
+            bp.add_torque(tp as f32, true);
+            let bd = &mut self.world.bodies[hd];
+            bd.reset_torques(false);
+            bd.add_torque(td as f32, true);
+            self.actuators[i].step(dt, rs * tension);
+        }
+        self.world.step();
+        self.time += dt;
+    }
+
+    /// Runs `n` physics steps.
+    pub fn run(&mut self, n: usize) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Places an object at pose (x, y, yaw), held in place (kinematic, as the reset string of
+    /// the real set-up holds it between the fingers) until [`Hand::release_object`].
+    pub fn insert_object(&mut self, shape: SharedShape, pose: [f64; 3]) {
+        let g = &self.cfg.grasp;
+        let body = self.world.insert_body(
+            RigidBodyBuilder::kinematic_position_based()
+                .translation(v(pose[0], pose[1]))
+                .rotation(pose[2] as f32)
+                .can_sleep(false),
+        );
+        let collider = self.world.insert_collider(
+            ColliderBuilder::new(shape)
+                .density(g.object_areal_density as f32)
+                .friction(g.object_friction as f32),
+            Some(body),
+        );
+        self.object = Some(ObjectBody { body, collider });
+    }
+
+    /// Lets the object go: it becomes a free dynamic body under gravity.
+    pub fn release_object(&mut self) {
+        if let Some(o) = &self.object {
+            let b = &mut self.world.bodies[o.body];
+            b.set_body_type(RigidBodyType::Dynamic, true);
+        }
+    }
+
+    /// Object pose (x, y, yaw), if there is an object.
+    pub fn object_pose(&self) -> Option<[f64; 3]> {
+        self.object.as_ref().map(|o| {
+            let b = &self.world.bodies[o.body];
+            let t = b.translation();
+            [t.x as f64, t.y as f64, b.rotation().angle() as f64]
+        })
+    }
+
+    /// Whether the object touches finger `i` (any of its links or its pad).
+    pub fn object_touches(&self, i: usize) -> bool {
+        let Some(o) = &self.object else { return false };
+        self.fingers[i].colliders.iter().any(|&c| {
+            self.world
+                .narrow_phase
+                .contact_pair(o.collider, c)
+                .is_some_and(|p| p.has_any_active_contact())
+        })
+    }
+
+    /// Lowest fingertip y (m).
+    pub fn lowest_tip(&self) -> f64 {
+        self.finger_state(0).tip[1].min(self.finger_state(1).tip[1])
+    }
+}

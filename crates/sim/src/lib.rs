@@ -1,0 +1,46 @@
+//! # proprio-sim: kinesthetic episodes without hardware
+//!
+//! A planar rigid-body simulator (rapier2d) of a two-finger underactuated tendon hand, the Yale
+//! OpenHand Model-O of the paper, with two Dynamixel XM430-W350 actuators. The grasped object's
+//! shape reaches the actuator signals only through contact, finger compliance and the tendons:
+//! nothing writes class-dependent signals.
+//!
+//! * [`config`]: every parameter, with its source, in one TOML file (embedded defaults).
+//! * [`actuator`]: XM430 position-mode dynamics and register conversions.
+//! * [`hand`]: the fingers, springs, tendons and the rapier world.
+//! * [`objects`]: object outlines and catalogues (paper, generalization, OpenHand, JSON).
+//! * [`plan`]: action plans (random primitives, replay from a file).
+//! * [`episode`]: grasp, manipulate, detect drops, record one episode.
+//! * [`generate`]: many episodes in parallel into a [`proprio_data::Dataset`].
+
+pub mod actuator;
+pub mod config;
+pub mod episode;
+pub mod generate;
+pub mod hand;
+pub mod objects;
+pub mod plan;
+
+pub use actuator::{Actuator, Registers};
+pub use config::SimConfig;
+pub use episode::{run_episode, EndReason, EpisodeOptions, SimEpisode};
+pub use generate::{channels, simulate, SimOptions, Summary};
+pub use hand::Hand;
+pub use objects::{
+    generalization_objects, objects_from_json, openhand_objects, paper_objects, select_objects,
+    ObjectSpec,
+};
+pub use plan::{ActionPlan, PlanSource};
+
+/// Errors of the simulator.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("configuration: {0}")]
+    Config(String),
+    #[error("object: {0}")]
+    Object(String),
+    #[error("action plan: {0}")]
+    Plan(String),
+    #[error("data: {0}")]
+    Data(#[from] proprio_data::DataError),
+}

@@ -1,0 +1,209 @@
+//! Physics checks of the simulator against analytic results.
+
+use proprio_sim::episode::{grasped_hand, run_on_hand, EndReason, EpisodeOptions, Session};
+use proprio_sim::hand::{object_shape, Hand};
+use proprio_sim::*;
+use rand::SeedableRng;
+
+/// Static equilibrium of a free finger (no gravity, no contact): with spool angle θ = g − r_s·T /
+/// (τ_stall·Kp) (position loop lag), tendon stretch T/k = r_s·θ − r₁·Δq₁ − r₂·Δq₂, and each joint
+/// off its stop balancing spring and tendon: k_j·(Δq_j + preload) = r_j·T. Solved for T, with a
+/// joint whose Δq would be negative kept on its stop.
+fn analytic(cfg: &SimConfig, g: f64) -> (f64, [f64; 2]) {
+    let t = &cfg.tendon;
+    let f = &cfg.finger;
+    let a = Actuator::new(&cfg.actuator);
+    let lag = t.spool_radius.powi(2) / (cfg.actuator.stall_torque * a.kp());
+    let r = [t.pulley_radius_proximal, t.pulley_radius_distal];
+    let k = [f.spring_stiffness_proximal, f.spring_stiffness_distal];
+    let p = f.spring_preload;
+    let mut moving = [true, true];
+    loop {
+        let mut den = 1.0 / t.stiffness + lag;
+        let mut num = t.spool_radius * g - t.slack;
+        for j in 0..2 {
+            if moving[j] {
+                den += r[j] * r[j] / k[j];
+                num += r[j] * p;
+            }
+        }
+        let tension = num / den;
+        let dq = [0, 1].map(|j| {
+            if moving[j] {
+                r[j] * tension / k[j] - p
+            } else {
+                0.0
+            }
+        });
+        if dq[0] >= 0.0 && dq[1] >= 0.0 {
+            return (tension, dq);
+        }
+        for j in 0..2 {
+            if dq[j] < 0.0 {
+                moving[j] = false;
+            }
+        }
+    }
+}
+
+#[test]
+fn free_finger_settles_at_the_tendon_spring_equilibrium() {
+    // no gravity, fingers far apart so that finger 1 touches nothing
+    // (a softer distal spring so that at the second goal both joints leave their stops before the
+    // finger reaches the palm)
+    let cfg = SimConfig::from_toml_overrides(
+        "[sim]\ngravity = 0.0\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\n",
+    )
+    .unwrap();
+    for g in [0.4, 1.2] {
+        let mut h = Hand::new(&cfg);
+        h.actuators[0].goal = g;
+        h.run(6000);
+        let (tension, dq) = analytic(&cfg, g);
+        let st = h.finger_state(0);
+        let sim_dq = [
+            st.q[0] - cfg.finger.rest_angle_proximal,
+            st.q[1] - cfg.finger.rest_angle_distal,
+        ];
+        eprintln!(
+            "goal {g}: T sim {:.4} analytic {:.4}; dq sim {:?} analytic {:?}",
+            h.tension[0], tension, sim_dq, dq
+        );
+        assert!(
+            (h.tension[0] - tension).abs() < 0.02 * tension,
+            "tension {} vs {tension}",
+            h.tension[0]
+        );
+        for j in 0..2 {
+            if dq[j] > 0.0 {
+                assert!(
+                    (sim_dq[j] - dq[j]).abs() < 0.02 * dq[j],
+                    "joint {j}: {} vs {}",
+                    sim_dq[j],
+                    dq[j]
+                );
+            } else {
+                assert!(
+                    sim_dq[j].abs() < 0.01,
+                    "joint {j} should rest on its stop: {}",
+                    sim_dq[j]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
+    let cfg = SimConfig::default();
+    let mut h = Hand::new(&cfg);
+    // a held (immovable) block between the fingers
+    let block = openhand_objects()[0].scaled("block", 1.6); // a 48 mm disc
+    h.insert_object(object_shape(&block), [0.0, -0.09, 0.0]);
+    h.actuators[0].goal = 1.5;
+    h.actuators[1].goal = 1.5;
+    h.run(4000);
+    for i in 0..2 {
+        let expect = cfg.tendon.spool_radius * h.tension[i];
+        let tau = h.actuators[i].torque;
+        eprintln!(
+            "finger {i}: actuator torque {tau:.4} N·m, r_s·T {expect:.4} N·m (T {:.2} N)",
+            h.tension[i]
+        );
+        assert!(h.object_touches(i));
+        assert!(expect > 0.05, "the finger should be loaded: {expect}");
+        assert!((tau - expect).abs() < 0.02 * expect, "{tau} vs {expect}");
+    }
+}
+
+/// The 30 mm cylinder, four start poses: under zero action the object moves < 1 mm in 10 s.
+/// (Not every object holds this still: see the crate README for the others' drift.)
+#[test]
+fn grasped_object_at_zero_action_stays_put() {
+    let cfg = SimConfig::default();
+    let shape = object_shape(&openhand_objects()[0]);
+    for seed in 1..=4 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
+        let mut hand = hand.expect("cyl30 is grasped");
+        let p0 = hand.object_pose().unwrap();
+        hand.run((10.0 / cfg.sim.dt) as usize);
+        let p1 = hand.object_pose().unwrap();
+        let drift = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+        eprintln!("seed {seed}: drift over 10 s: {:.3} mm", drift * 1e3);
+        assert!(drift < 1e-3, "drift {drift} m");
+        assert!(hand.object_touches(0) && hand.object_touches(1));
+    }
+}
+
+#[test]
+fn opening_the_fingers_drops_the_object() {
+    let cfg = SimConfig::default();
+    let shape = object_shape(&openhand_objects()[0]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
+    let mut hand = hand.expect("cyl30 is grasped");
+    let step = cfg.episode.action_step;
+    let plan = ActionPlan {
+        name: "open".into(),
+        actions: vec![[-step, -step]; 80],
+    };
+    let opts = EpisodeOptions {
+        plan,
+        session: Session::ideal(),
+        noise: false,
+    };
+    let (values, reason) = run_on_hand(&mut hand, &opts, 1);
+    let n = values.len() / proprio_sim::episode::N_CHANNELS;
+    eprintln!(
+        "dropped after {n} states; pose {:?} tips {:?} {:?} theta {:?}",
+        hand.object_pose(),
+        hand.finger_state(0),
+        hand.finger_state(1),
+        hand.actuators[0].theta
+    );
+    assert_eq!(reason, EndReason::Drop);
+    assert_eq!(reason.as_str(), "drop");
+    assert!(n < 81);
+}
+
+#[test]
+fn same_seed_gives_the_identical_dataset() {
+    let cfg = SimConfig::default();
+    let objects = select_objects("cyl30,sqr").unwrap();
+    let opts = SimOptions {
+        episodes: 2,
+        steps: 15,
+        seed: 42,
+        sessions: 2,
+        ..Default::default()
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let (a, sa) = one
+        .install(|| simulate(&cfg, &objects, &opts, &|| {}))
+        .unwrap();
+    let (b, sb) = simulate(&cfg, &objects, &opts, &|| {}).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(sa, sb);
+    assert_eq!(a.len(), 4);
+    assert_eq!(a.channels.len(), 15);
+    let e = &a.episodes[0];
+    assert!(
+        e.get("session").is_some() && e.get("end_reason").is_some() && e.get("category").is_some()
+    );
+    // Truth channels are stored with their role, and the dataset survives Parquet.
+    assert_eq!(a.channels[6].role, proprio_data::Role::Truth);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("sim.parquet");
+    proprio_data::io::write_parquet(&a, &p).unwrap();
+    assert_eq!(
+        proprio_data::io::read_parquet(&p, &Default::default()).unwrap(),
+        a
+    );
+    let other = SimOptions { seed: 43, ..opts };
+    let (c, _) = simulate(&cfg, &objects, &other, &|| {}).unwrap();
+    assert_ne!(a, c);
+}
