@@ -2,7 +2,9 @@
 
 use clap::Args;
 use proprio_data::io::{CsvColumns, Format, ReadOptions};
-use proprio_recognition::{ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference, WindowFeatures};
+use proprio_recognition::{
+    ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference, WindowFeatures,
+};
 
 /// How to read a data file. The reader is chosen by extension (.csv, .csv.gz, .ts, .parquet).
 #[derive(Args, Debug, Clone, Default)]
@@ -129,7 +131,10 @@ impl PipelineArgs {
             ("rate".into(), self.rate.to_string()),
             ("window".into(), self.window.to_string()),
             ("stride".into(), self.stride.to_string()),
-            ("class_weight".into(), format!("{:?}", self.class_weight).to_lowercase()),
+            (
+                "class_weight".into(),
+                format!("{:?}", self.class_weight).to_lowercase(),
+            ),
             ("window_features".into(), self.window_features.to_string()),
             ("seed".into(), self.seed.to_string()),
         ]

@@ -7,7 +7,9 @@ use anyhow::{bail, Context, Result};
 use proprio_data::io::{read_dataset, write_parquet, CsvStateStream, Format};
 use proprio_data::{Dataset, Role};
 use proprio_recognition::cv::{cross_validate, CvReport};
-use proprio_recognition::{evaluate, train as fit, Bundle, Evaluation, Recognizer, Source, TrainSummary};
+use proprio_recognition::{
+    evaluate, train as fit, Bundle, Evaluation, Recognizer, Source, TrainSummary,
+};
 
 use crate::args::{DataArgs, PipelineArgs};
 use crate::progress::{bar, spinner};
@@ -15,7 +17,10 @@ use crate::zoo::{decoders, ModelArgs};
 
 fn load(path: &Path, data: &DataArgs) -> Result<Dataset> {
     let opts = data.read_options();
-    let is_table = matches!(opts.format.or_else(|| Format::from_path(path)), Some(Format::Csv));
+    let is_table = matches!(
+        opts.format.or_else(|| Format::from_path(path)),
+        Some(Format::Csv)
+    );
     if is_table && !data.has_channels() {
         bail!(
             "{}: say which CSV columns are channels with --angle-cols, --torque-cols, \
@@ -52,8 +57,14 @@ fn model_columns(bundle: &Bundle, user: &DataArgs) -> DataArgs {
             list.push(ch.name.clone());
         }
     }
-    d.episode_col = user.episode_col.clone().or_else(|| bundle.source.episode_col.clone());
-    d.label_col = user.label_col.clone().or_else(|| bundle.source.label_col.clone());
+    d.episode_col = user
+        .episode_col
+        .clone()
+        .or_else(|| bundle.source.episode_col.clone());
+    d.label_col = user
+        .label_col
+        .clone()
+        .or_else(|| bundle.source.label_col.clone());
     d
 }
 
@@ -63,7 +74,12 @@ fn warn_skipped(skipped: usize, w: usize) {
     }
 }
 
-pub fn convert(input: &Path, output: &Path, data: &DataArgs, bag: &crate::cmd_hand::BagArgs) -> Result<()> {
+pub fn convert(
+    input: &Path,
+    output: &Path,
+    data: &DataArgs,
+    bag: &crate::cmd_hand::BagArgs,
+) -> Result<()> {
     if Format::from_path(output) != Some(Format::Parquet) {
         bail!("{}: the output must be a .parquet file", output.display());
     }
@@ -133,7 +149,12 @@ pub fn train(
         r.classifier.kind(),
         bundle.summary.windows,
         bundle.summary.episodes - bundle.summary.skipped_short,
-        r.preprocessor.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", "),
+        r.preprocessor
+            .channels
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
         r.classes.join(", ")
     );
     Ok(())
@@ -184,19 +205,33 @@ fn print_evaluation(rec: &Recognizer, ev: &Evaluation, vote_windows: Option<usiz
         "model: {} | window {} | channels {}",
         rec.classifier.kind(),
         rec.window,
-        rec.preprocessor.channels.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ")
+        rec.preprocessor
+            .channels
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     println!();
-    println!("{:<28} {:>8} {:>10} {:>10}", "", "count", "accuracy", "balanced");
+    println!(
+        "{:<28} {:>8} {:>10} {:>10}",
+        "", "count", "accuracy", "balanced"
+    );
     println!(
         "{:<28} {:>8} {:>10.4} {:>10.4}",
-        "windows (single inference)", ev.window_count, ev.window_accuracy, ev.window_balanced_accuracy
+        "windows (single inference)",
+        ev.window_count,
+        ev.window_accuracy,
+        ev.window_balanced_accuracy
     );
     let vote = match vote_windows {
         Some(k) => format!("episodes (vote of {k})"),
         None => "episodes (vote of all)".to_string(),
     };
-    println!("{:<28} {:>8} {:>10.4} {:>10.4}", vote, ev.episode_count, ev.vote_accuracy, ev.vote_balanced_accuracy);
+    println!(
+        "{:<28} {:>8} {:>10.4} {:>10.4}",
+        vote, ev.episode_count, ev.vote_accuracy, ev.vote_balanced_accuracy
+    );
     println!();
     println!("confusion of episodes by vote (rows: true class, columns: predicted)");
     print_confusion(&ev.classes, &ev.confusion);
@@ -235,11 +270,21 @@ pub fn cv(
     cfg.validate()?;
     model.check_pipeline(&cfg)?;
     let ds = load(data, columns)?;
-    let pb = bar(folds as u64, format!("cross-validating {} by {group}", trainer.kind()));
-    let report = cross_validate(&ds, &group, folds, &cfg, trainer.as_ref(), vote_windows, |_, f| {
-        pb.inc(1);
-        if !json {
-            pb.suspend(|| {
+    let pb = bar(
+        folds as u64,
+        format!("cross-validating {} by {group}", trainer.kind()),
+    );
+    let report = cross_validate(
+        &ds,
+        &group,
+        folds,
+        &cfg,
+        trainer.as_ref(),
+        vote_windows,
+        |_, f| {
+            pb.inc(1);
+            if !json {
+                pb.suspend(|| {
                 println!(
                     "fold held out {:<12} train {:>5} test {:>5} episodes | windows acc {:.4} bal {:.4} | vote acc {:.4} bal {:.4}",
                     f.held_out.join(","),
@@ -251,8 +296,9 @@ pub fn cv(
                     f.evaluation.vote_balanced_accuracy
                 )
             });
-        }
-    });
+            }
+        },
+    );
     pb.finish_and_clear();
     let report = report?;
     if json {
@@ -284,19 +330,36 @@ fn print_cv(r: &CvReport) {
         }
     }
     println!();
-    println!("confusion of held-out episodes by vote, all folds (rows: true class, columns: predicted)");
+    println!(
+        "confusion of held-out episodes by vote, all folds (rows: true class, columns: predicted)"
+    );
     print_confusion(classes, &total);
 }
 
-pub fn recognize(model: &Path, data: &Path, episode: Option<&str>, columns: &DataArgs) -> Result<()> {
+pub fn recognize(
+    model: &Path,
+    data: &Path,
+    episode: Option<&str>,
+    columns: &DataArgs,
+) -> Result<()> {
     let bundle = load_model(model)?;
     let rec = &bundle.recognizer;
     let out = io::stdout();
     let mut out = BufWriter::new(out.lock());
     writeln!(out, "episode,step,predicted,certainty")?;
     if data.as_os_str() == "-" {
-        let names: Vec<String> = rec.preprocessor.channels.iter().map(|c| c.name.clone()).collect();
-        let stream = CsvStateStream::new(io::stdin().lock(), "<stdin>", &names, columns.episode_col.as_deref())?;
+        let names: Vec<String> = rec
+            .preprocessor
+            .channels
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
+        let stream = CsvStateStream::new(
+            io::stdin().lock(),
+            "<stdin>",
+            &names,
+            columns.episode_col.as_deref(),
+        )?;
         let mut current: Option<Option<String>> = None;
         let mut s = rec.stream();
         for row in stream {
@@ -307,7 +370,14 @@ pub fn recognize(model: &Path, data: &Path, episode: Option<&str>, columns: &Dat
                 current = Some(id.clone());
             }
             if let Some(o) = s.push(&state)? {
-                writeln!(out, "{},{},{},{:.6}", id.as_deref().unwrap_or("-"), o.step, rec.classes[o.prediction], o.certainty)?;
+                writeln!(
+                    out,
+                    "{},{},{},{:.6}",
+                    id.as_deref().unwrap_or("-"),
+                    o.step,
+                    rec.classes[o.prediction],
+                    o.certainty
+                )?;
                 // A live pipe wants each line as it comes.
                 out.flush()?;
             }
@@ -319,7 +389,11 @@ pub fn recognize(model: &Path, data: &Path, episode: Option<&str>, columns: &Dat
     let episodes: Vec<_> = match episode {
         Some(id) => {
             let Some(e) = ds.episodes.iter().find(|e| e.id == id) else {
-                bail!("{}: no episode `{id}` (the file has {} episodes)", data.display(), ds.len());
+                bail!(
+                    "{}: no episode `{id}` (the file has {} episodes)",
+                    data.display(),
+                    ds.len()
+                );
             };
             vec![e]
         }
@@ -331,16 +405,25 @@ pub fn recognize(model: &Path, data: &Path, episode: Option<&str>, columns: &Dat
         for t in 0..ep.len() {
             let st = ep.state(t);
             let state: Vec<f64> = map.iter().map(|&i| st[i]).collect();
-            if let Some(o) = s.push(&state).with_context(|| format!("episode `{}`", ep.id))? {
+            if let Some(o) = s
+                .push(&state)
+                .with_context(|| format!("episode `{}`", ep.id))?
+            {
                 any = true;
-                writeln!(out, "{},{},{},{:.6}", ep.id, o.step, rec.classes[o.prediction], o.certainty)?;
+                writeln!(
+                    out,
+                    "{},{},{},{:.6}",
+                    ep.id, o.step, rec.classes[o.prediction], o.certainty
+                )?;
             }
         }
     }
     out.flush()?;
     if !any {
-        bail!("no episode reaches the model's window length {}", rec.window);
+        bail!(
+            "no episode reaches the model's window length {}",
+            rec.window
+        );
     }
     Ok(())
 }
-

@@ -21,7 +21,12 @@ use zoo::ModelArgs;
 /// (angles, torques, actions), as in "Kinesthetic-based In-Hand Object Recognition with an
 /// Underactuated Robotic Hand".
 #[derive(Parser, Debug)]
-#[command(name = "proprio", version, propagate_version = true, max_term_width = 100)]
+#[command(
+    name = "proprio",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
 struct Cli {
     /// Worker threads (default: all cores)
     #[arg(long, global = true, value_name = "N")]
@@ -117,26 +122,59 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
             eprintln!("error: --threads {n}: {e}");
             return ExitCode::FAILURE;
         }
     }
     let result = match cli.command {
-        Command::Convert { input, output, data, bag } => commands::convert(&input, &output, &data, &bag),
-        Command::Train { data, out, model, pipeline, columns } => {
-            commands::train(&data, &out, &model, &pipeline, &columns)
-        }
-        Command::Eval { model, data, vote_windows, json, columns } => {
-            commands::eval(&model, &data, vote_windows, json, &columns)
-        }
-        Command::Cv { data, folds, vote_windows, json, model, pipeline, columns } => {
-            commands::cv(&data, folds, vote_windows, json, &model, &pipeline, &columns)
-        }
+        Command::Convert {
+            input,
+            output,
+            data,
+            bag,
+        } => commands::convert(&input, &output, &data, &bag),
+        Command::Train {
+            data,
+            out,
+            model,
+            pipeline,
+            columns,
+        } => commands::train(&data, &out, &model, &pipeline, &columns),
+        Command::Eval {
+            model,
+            data,
+            vote_windows,
+            json,
+            columns,
+        } => commands::eval(&model, &data, vote_windows, json, &columns),
+        Command::Cv {
+            data,
+            folds,
+            vote_windows,
+            json,
+            model,
+            pipeline,
+            columns,
+        } => commands::cv(
+            &data,
+            folds,
+            vote_windows,
+            json,
+            &model,
+            &pipeline,
+            &columns,
+        ),
         Command::Simulate(args) => cmd_sim::simulate(&args),
-        Command::Recognize { model, data, episode, columns } => {
-            commands::recognize(&model, &data, episode.as_deref(), &columns)
-        }
+        Command::Recognize {
+            model,
+            data,
+            episode,
+            columns,
+        } => commands::recognize(&model, &data, episode.as_deref(), &columns),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

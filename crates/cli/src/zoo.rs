@@ -46,7 +46,11 @@ pub struct ModelArgs {
     #[arg(long = "svm-c", default_value_t = 1.0, value_name = "C")]
     pub svm_c: f64,
     /// SVM: RBF gamma: scale, auto, or a value
-    #[arg(long = "svm-gamma", default_value = "scale", value_name = "scale|auto|G")]
+    #[arg(
+        long = "svm-gamma",
+        default_value = "scale",
+        value_name = "scale|auto|G"
+    )]
     pub svm_gamma: String,
     /// Networks: maximum epochs (default 100)
     #[arg(long, value_name = "N")]
@@ -77,7 +81,9 @@ pub struct ModelArgs {
 impl ModelArgs {
     /// Sequence models read a window in time order: statistics are no sequence.
     pub fn check_pipeline(&self, cfg: &proprio_recognition::PipelineConfig) -> anyhow::Result<()> {
-        if matches!(self.model, ModelKind::Lstm | ModelKind::Tcn) && !cfg.window_features.is_sequence() {
+        if matches!(self.model, ModelKind::Lstm | ModelKind::Tcn)
+            && !cfg.window_features.is_sequence()
+        {
             anyhow::bail!(
                 "--model {} reads windows as sequences: use --window-features raw (statistics suit rf, svm and fcnn)",
                 self.model.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
@@ -111,7 +117,9 @@ impl ModelArgs {
                     "scale" => Gamma::Scale,
                     "auto" => Gamma::Auto,
                     g => Gamma::Value(g.parse().map_err(|_| {
-                        anyhow::anyhow!("--svm-gamma `{g}`: expected scale, auto or a positive number")
+                        anyhow::anyhow!(
+                            "--svm-gamma `{g}`: expected scale, auto or a positive number"
+                        )
                     })?),
                 };
                 Box::new(Svm::params().c(self.svm_c).gamma(gamma).check()?)

@@ -21,7 +21,9 @@ fn stdout(o: &Output) -> String {
 }
 
 fn shared(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel)
 }
 
 /// Two objects on a little hand: "wide" loads twice as fast as "narrow" under the same motion;
@@ -53,14 +55,28 @@ fn write_csv(dir: &Path, name: &str, n_per_class: usize, len: usize) -> PathBuf 
 }
 
 const COLS: [&str; 10] = [
-    "--episode-col", "ep", "--label-col", "obj", "--angle-cols", "pos1,pos2", "--torque-cols",
-    "load1,load2", "--group-col", "plan",
+    "--episode-col",
+    "ep",
+    "--label-col",
+    "obj",
+    "--angle-cols",
+    "pos1,pos2",
+    "--torque-cols",
+    "load1,load2",
+    "--group-col",
+    "plan",
 ];
 
 fn train_small(dir: &Path) -> PathBuf {
     let data = write_csv(dir, "train.csv", 6, 40);
     let model = dir.join("m.proprio");
-    let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", model.to_str().unwrap()];
+    let mut args = vec![
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+    ];
     args.extend(COLS);
     args.extend(["--window", "20", "--stride", "5", "--trees", "20"]);
     let o = run(&args);
@@ -84,17 +100,36 @@ fn train_eval_json_and_recognize() {
     let model = train_small(dir.path());
     let test = write_csv(dir.path(), "test.csv", 3, 40);
     // The model remembers its columns: no column flags needed to evaluate.
-    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--json"]);
+    let o = run(&[
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).expect("exactly one JSON object");
+    let j: serde_json::Value =
+        serde_json::from_str(stdout(&o).trim()).expect("exactly one JSON object");
     assert_eq!(j["classes"], serde_json::json!(["narrow", "wide"]));
     assert_eq!(j["episodes"]["count"], 6);
     assert_eq!(j["windows"]["count"], 6 * 21);
-    assert!(j["episodes"]["vote_accuracy"].as_f64().unwrap() > 0.8, "{j}");
+    assert!(
+        j["episodes"]["vote_accuracy"].as_f64().unwrap() > 0.8,
+        "{j}"
+    );
     let conf: Vec<Vec<u64>> = serde_json::from_value(j["confusion"].clone()).unwrap();
     assert_eq!(conf.iter().flatten().sum::<u64>(), 6);
 
-    let o = run(&["recognize", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--episode", "wide1"]);
+    let o = run(&[
+        "recognize",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+        "--episode",
+        "wide1",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let lines: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
     assert_eq!(lines[0], "episode,step,predicted,certainty");
@@ -103,14 +138,30 @@ fn train_eval_json_and_recognize() {
 
     // The same rows on standard input give the same lines.
     let csv = std::fs::read_to_string(&test).unwrap();
-    let rows: Vec<&str> = csv.lines().filter(|l| l.starts_with("wide1,") || l.starts_with("ep,")).collect();
+    let rows: Vec<&str> = csv
+        .lines()
+        .filter(|l| l.starts_with("wide1,") || l.starts_with("ep,"))
+        .collect();
     let mut child = proprio()
-        .args(["recognize", "--model", model.to_str().unwrap(), "--data", "-", "--episode-col", "ep"])
+        .args([
+            "recognize",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            "-",
+            "--episode-col",
+            "ep",
+        ])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    child.stdin.take().unwrap().write_all((rows.join("\n") + "\n").as_bytes()).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all((rows.join("\n") + "\n").as_bytes())
+        .unwrap();
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(stdout(&o).lines().collect::<Vec<_>>(), lines);
@@ -120,7 +171,14 @@ fn train_eval_json_and_recognize() {
 fn cv_holds_out_groups() {
     let dir = tempfile::tempdir().unwrap();
     let data = write_csv(dir.path(), "d.csv", 6, 30);
-    let mut args = vec!["cv", "--data", data.to_str().unwrap(), "--folds", "3", "--json"];
+    let mut args = vec![
+        "cv",
+        "--data",
+        data.to_str().unwrap(),
+        "--folds",
+        "3",
+        "--json",
+    ];
     args.extend(COLS);
     args.extend(["--window", "20", "--stride", "5", "--trees", "10"]);
     let o = run(&args);
@@ -129,7 +187,10 @@ fn cv_holds_out_groups() {
     let folds = j["folds"].as_array().unwrap();
     assert_eq!(folds.len(), 3);
     assert_eq!(folds[0]["held_out"], serde_json::json!(["0"]));
-    let total: u64 = folds.iter().map(|f| f["episodes"]["count"].as_u64().unwrap()).sum();
+    let total: u64 = folds
+        .iter()
+        .map(|f| f["episodes"]["count"].as_u64().unwrap())
+        .sum();
     assert_eq!(total, 12, "every episode is tested exactly once");
     assert!(j["mean"]["vote_balanced_accuracy"].as_f64().is_some());
 }
@@ -145,9 +206,26 @@ fn convert_to_parquet_then_train_on_it() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("8 episodes"), "{}", stderr(&o));
     let model = dir.path().join("m.proprio");
-    let o = run(&["train", "--data", pq.to_str().unwrap(), "--out", model.to_str().unwrap(), "--window", "10", "--trees", "5"]);
+    let o = run(&[
+        "train",
+        "--data",
+        pq.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--window",
+        "10",
+        "--trees",
+        "5",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", pq.to_str().unwrap(), "--json"]);
+    let o = run(&[
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        pq.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -155,22 +233,57 @@ fn convert_to_parquet_then_train_on_it() {
 fn bad_input_names_file_line_and_column_and_leaves_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.csv");
-    std::fs::write(&bad, "ep,obj,plan,pos1,pos2,load1,load2\na,x,1,0,0,0,0\na,x,1,0,zero,0,0\n").unwrap();
+    std::fs::write(
+        &bad,
+        "ep,obj,plan,pos1,pos2,load1,load2\na,x,1,0,0,0,0\na,x,1,0,zero,0,0\n",
+    )
+    .unwrap();
     let out = dir.path().join("never.proprio");
-    let mut args = vec!["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let mut args = vec![
+        "train",
+        "--data",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
     args.extend(COLS);
     let o = run(&args);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("bad.csv") && e.contains(":3") && e.contains("pos2") && e.contains("zero"), "{e}");
+    assert!(
+        e.contains("bad.csv") && e.contains(":3") && e.contains("pos2") && e.contains("zero"),
+        "{e}"
+    );
     assert!(!out.exists(), "no model file after a failed run");
 
-    let mut args = vec!["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    args.extend(["--episode-col", "ep", "--label-col", "obj", "--angle-cols", "pos1,angle9"]);
+    let mut args = vec![
+        "train",
+        "--data",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend([
+        "--episode-col",
+        "ep",
+        "--label-col",
+        "obj",
+        "--angle-cols",
+        "pos1,angle9",
+    ]);
     let e = stderr(&run(&args));
-    assert!(e.contains("angle9") && e.contains("pos1"), "missing column lists the header: {e}");
+    assert!(
+        e.contains("angle9") && e.contains("pos1"),
+        "missing column lists the header: {e}"
+    );
 
-    let o = run(&["train", "--data", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        "train",
+        "--data",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--angle-cols"), "{}", stderr(&o));
 }
@@ -182,15 +295,30 @@ fn model_errors_are_clear() {
     // Unknown label at evaluation.
     let other = dir.path().join("other.csv");
     let plain = write_csv(dir.path(), "t.csv", 1, 30);
-    let text = std::fs::read_to_string(&plain).unwrap().replace("wide", "duck");
+    let text = std::fs::read_to_string(&plain)
+        .unwrap()
+        .replace("wide", "duck");
     std::fs::write(&other, text).unwrap();
-    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        other.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("`duck`"), "{}", stderr(&o));
     // Data lacking a column the model needs.
     let o = run(&[
-        "eval", "--model", model.to_str().unwrap(), "--data", plain.to_str().unwrap(),
-        "--angle-cols", "pos1", "--torque-cols", "load1,load2",
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        plain.to_str().unwrap(),
+        "--angle-cols",
+        "pos1",
+        "--torque-cols",
+        "load1,load2",
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("pos2"), "{}", stderr(&o));
@@ -200,10 +328,22 @@ fn model_errors_are_clear() {
     bytes[n - 1] ^= 1;
     let corrupt = dir.path().join("corrupt.proprio");
     std::fs::write(&corrupt, &bytes).unwrap();
-    let o = run(&["eval", "--model", corrupt.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--model",
+        corrupt.to_str().unwrap(),
+        "--data",
+        other.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("corrupt"), "{}", stderr(&o));
-    let o = run(&["eval", "--model", other.to_str().unwrap(), "--data", other.to_str().unwrap()]);
+    let o = run(&[
+        "eval",
+        "--model",
+        other.to_str().unwrap(),
+        "--data",
+        other.to_str().unwrap(),
+    ]);
     assert!(stderr(&o).contains("not a proprio model"), "{}", stderr(&o));
 }
 
@@ -214,7 +354,15 @@ fn same_seed_same_model_file() {
     let mut files = Vec::new();
     for (i, seed) in ["7", "7", "8"].iter().enumerate() {
         let out = dir.path().join(format!("m{i}.proprio"));
-        let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "--seed", seed];
+        let mut args = vec![
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--seed",
+            seed,
+        ];
         args.extend(COLS);
         args.extend(["--window", "10", "--trees", "10"]);
         assert!(run(&args).status.success());
@@ -231,11 +379,29 @@ fn basic_motions_rf_reaches_095() {
     let train = shared("uea/BasicMotions/BasicMotions_TRAIN.ts");
     let test = shared("uea/BasicMotions/BasicMotions_TEST.ts");
     let o = run(&[
-        "train", "--data", train.to_str().unwrap(), "--out", model.to_str().unwrap(),
-        "--features", "signal", "--reference", "none", "--window", "100", "--window-features", "raw+stats",
+        "train",
+        "--data",
+        train.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--features",
+        "signal",
+        "--reference",
+        "none",
+        "--window",
+        "100",
+        "--window-features",
+        "raw+stats",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(&["eval", "--model", model.to_str().unwrap(), "--data", test.to_str().unwrap(), "--json"]);
+    let o = run(&[
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
     let acc = j["windows"]["accuracy"].as_f64().unwrap();
@@ -247,24 +413,49 @@ fn basic_motions_rf_reaches_095() {
 fn convert_ros2_bag() {
     let dir = tempfile::tempdir().unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hand/tests/make_bags.py");
-    let made = Command::new("python3").arg(&script).arg(dir.path()).output().expect("python3 runs");
+    let made = Command::new("python3")
+        .arg(&script)
+        .arg(dir.path())
+        .output()
+        .expect("python3 runs");
     if made.status.code() == Some(3) && std::env::var_os("CI").is_none() {
         eprintln!("note: rosbags is not importable; skipping (pip install rosbags)");
         return;
     }
-    assert!(made.status.success(), "make_bags.py: {}", String::from_utf8_lossy(&made.stderr));
+    assert!(
+        made.status.success(),
+        "make_bags.py: {}",
+        String::from_utf8_lossy(&made.stderr)
+    );
     let out = dir.path().join("joints.parquet");
     let bag = dir.path().join("joints");
-    let o = run(&["convert", bag.to_str().unwrap(), out.to_str().unwrap(), "--gap-s", "1"]);
+    let o = run(&[
+        "convert",
+        bag.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--gap-s",
+        "1",
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--label"), "{}", stderr(&o));
     let o = run(&[
-        "convert", bag.to_str().unwrap(), out.to_str().unwrap(), "--label", "cube", "--gap-s", "1",
-        "--joints", "finger_1,finger_2",
+        "convert",
+        bag.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--label",
+        "cube",
+        "--gap-s",
+        "1",
+        "--joints",
+        "finger_1,finger_2",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     // 30 messages with a 5 s pause after the 20th: two episodes.
-    assert!(stderr(&o).contains("2 episodes, 30 steps"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 episodes, 30 steps"),
+        "{}",
+        stderr(&o)
+    );
     assert!(stderr(&o).contains("classes cube"), "{}", stderr(&o));
 }
 
@@ -276,21 +467,54 @@ fn networks_train_save_and_load_through_the_cli() {
         let out = dir.path().join(format!("{model}.proprio"));
         let log = dir.path().join(format!("{model}.csv"));
         let mut args = vec![
-            "train", "--data", data.to_str().unwrap(), "--out", out.to_str().unwrap(), "--model", model,
-            "--epochs", "3", "--log", log.to_str().unwrap(),
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--model",
+            model,
+            "--epochs",
+            "3",
+            "--log",
+            log.to_str().unwrap(),
         ];
         args.extend(COLS);
         args.extend(["--window", "10", "--stride", "5"]);
         let o = run(&args);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         let lines = std::fs::read_to_string(&log).unwrap().lines().count();
-        assert!((2..=4).contains(&lines), "{model}: header and at most 3 epochs, got {lines} lines");
-        let o = run(&["eval", "--model", out.to_str().unwrap(), "--data", data.to_str().unwrap(), "--json"]);
+        assert!(
+            (2..=4).contains(&lines),
+            "{model}: header and at most 3 epochs, got {lines} lines"
+        );
+        let o = run(&[
+            "eval",
+            "--model",
+            out.to_str().unwrap(),
+            "--data",
+            data.to_str().unwrap(),
+            "--json",
+        ]);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
     }
-    let mut args = vec!["train", "--data", data.to_str().unwrap(), "--out", "x.proprio", "--model", "tcn", "--window-features", "stats"];
+    let mut args = vec![
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        "x.proprio",
+        "--model",
+        "tcn",
+        "--window-features",
+        "stats",
+    ];
     args.extend(COLS);
     let o = run(&args);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("--window-features raw"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--window-features raw"),
+        "{}",
+        stderr(&o)
+    );
 }

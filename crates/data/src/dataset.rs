@@ -29,12 +29,17 @@ impl Dataset {
         episodes: Vec<Episode>,
     ) -> Result<Self, DataError> {
         if channels.is_empty() {
-            return Err(DataError::Invalid("a dataset needs at least one channel".into()));
+            return Err(DataError::Invalid(
+                "a dataset needs at least one channel".into(),
+            ));
         }
         let mut seen = HashSet::new();
         for c in &channels {
             if !seen.insert(c.name.as_str()) {
-                return Err(DataError::Invalid(format!("channel `{}` appears twice", c.name)));
+                return Err(DataError::Invalid(format!(
+                    "channel `{}` appears twice",
+                    c.name
+                )));
             }
         }
         let known: HashSet<&str> = classes.iter().map(String::as_str).collect();
@@ -58,7 +63,10 @@ impl Dataset {
                 )));
             }
             if !ids.insert(e.id.as_str()) {
-                return Err(DataError::Invalid(format!("episode id `{}` appears twice", e.id)));
+                return Err(DataError::Invalid(format!(
+                    "episode id `{}` appears twice",
+                    e.id
+                )));
             }
         }
         Ok(Dataset {
@@ -85,7 +93,10 @@ impl Dataset {
     pub fn labels(&self) -> Vec<usize> {
         self.episodes
             .iter()
-            .map(|e| self.class_index(&e.label).expect("validated at construction"))
+            .map(|e| {
+                self.class_index(&e.label)
+                    .expect("validated at construction")
+            })
             .collect()
     }
 
@@ -142,7 +153,10 @@ mod tests {
     use super::*;
 
     fn ds() -> Dataset {
-        let ch = vec![Channel::new("a", Role::Angle), Channel::new("t", Role::Torque)];
+        let ch = vec![
+            Channel::new("a", Role::Angle),
+            Channel::new("t", Role::Torque),
+        ];
         let eps = vec![
             Episode::new("1", "sqr", 2, vec![0.0; 6]).with_meta("plan", "1"),
             Episode::new("2", "cyl", 2, vec![0.0; 4]).with_meta("plan", "2"),
@@ -170,7 +184,10 @@ mod tests {
     #[test]
     fn rejects_duplicate_ids_and_unknown_labels() {
         let ch = vec![Channel::new("a", Role::Angle)];
-        let eps = vec![Episode::new("1", "x", 1, vec![0.0]), Episode::new("1", "x", 1, vec![0.0])];
+        let eps = vec![
+            Episode::new("1", "x", 1, vec![0.0]),
+            Episode::new("1", "x", 1, vec![0.0]),
+        ];
         assert!(Dataset::new(ch.clone(), eps).is_err());
         let eps = vec![Episode::new("1", "x", 1, vec![0.0])];
         assert!(Dataset::with_classes(ch, vec!["y".into()], eps).is_err());

@@ -21,7 +21,13 @@ pub enum Role {
 }
 
 impl Role {
-    pub const ALL: [Role; 5] = [Role::Angle, Role::Torque, Role::Action, Role::Signal, Role::Truth];
+    pub const ALL: [Role; 5] = [
+        Role::Angle,
+        Role::Torque,
+        Role::Action,
+        Role::Signal,
+        Role::Truth,
+    ];
 
     pub fn as_str(self) -> &'static str {
         match self {

@@ -51,7 +51,10 @@ impl Windows {
 
     /// Appends the windows of an episode whose channels match this batch.
     pub fn push_episode(&mut self, ep: &Episode, stride: usize, label: usize, index: usize) {
-        assert_eq!(ep.n_channels, self.c, "episode channels differ from the window batch");
+        assert_eq!(
+            ep.n_channels, self.c,
+            "episode channels differ from the window batch"
+        );
         let n = Self::count(ep.len(), self.w, stride);
         self.data.reserve(n * self.w * self.c);
         for k in 0..n {
@@ -96,7 +99,12 @@ impl Windows {
     pub fn select(&self, indices: &[usize]) -> Windows {
         let mut out = Windows::new(self.w, self.c);
         for &i in indices {
-            out.push(self.get(i), self.labels[i], self.episodes[i], self.starts[i]);
+            out.push(
+                self.get(i),
+                self.labels[i],
+                self.episodes[i],
+                self.starts[i],
+            );
         }
         out
     }

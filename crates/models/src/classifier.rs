@@ -53,14 +53,17 @@ impl TrainingSet<'_> {
             }
         }
         if w.data.iter().any(|v| !v.is_finite()) {
-            return Err(ModelError::Data("training windows contain NaN or infinite values".into()));
+            return Err(ModelError::Data(
+                "training windows contain NaN or infinite values".into(),
+            ));
         }
         Ok(())
     }
 
     /// Weight of one window (its class weight, 1 without class weights).
     pub fn weight_of(&self, i: usize) -> f64 {
-        self.class_weight.map_or(1.0, |cw| cw[self.windows.labels[i]])
+        self.class_weight
+            .map_or(1.0, |cw| cw[self.windows.labels[i]])
     }
 }
 

@@ -98,7 +98,9 @@ impl Bundle {
 
     pub fn from_bytes(bytes: &[u8], decoders: &[Decoder]) -> Result<Bundle, String> {
         if bytes.len() < 16 || &bytes[..8] != MAGIC {
-            return Err("not a proprio model file (train one with `proprio train ... --out FILE`)".into());
+            return Err(
+                "not a proprio model file (train one with `proprio train ... --out FILE`)".into(),
+            );
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
         if version != FORMAT_VERSION {
@@ -111,20 +113,29 @@ impl Bundle {
         let crc = u32::from_le_bytes(bytes[12..16].try_into().unwrap());
         let body = &bytes[16..];
         if crc32fast::hash(body) != crc {
-            return Err("the model file is corrupt (checksum mismatch): it was truncated or altered".into());
+            return Err(
+                "the model file is corrupt (checksum mismatch): it was truncated or altered".into(),
+            );
         }
         let mut rest = body;
         let header = take_block(&mut rest).ok_or("the model file is corrupt (header)")?;
         let payload = take_block(&mut rest).ok_or("the model file is corrupt (classifier)")?;
-        let header: Header =
-            serde_json::from_slice(header).map_err(|e| format!("the model header is invalid: {e}"))?;
+        let header: Header = serde_json::from_slice(header)
+            .map_err(|e| format!("the model header is invalid: {e}"))?;
         let classifier = decoders
             .iter()
             .find_map(|d| d(&header.kind, payload))
-            .ok_or_else(|| format!("unknown model kind `{}` (this build of proprio cannot read it)", header.kind))?
+            .ok_or_else(|| {
+                format!(
+                    "unknown model kind `{}` (this build of proprio cannot read it)",
+                    header.kind
+                )
+            })?
             .map_err(|e| e.to_string())?;
         if classifier.n_classes() != header.classes.len() {
-            return Err("the model file is inconsistent: class count differs from the classifier's".into());
+            return Err(
+                "the model file is inconsistent: class count differs from the classifier's".into(),
+            );
         }
         Ok(Bundle {
             recognizer: Recognizer {

@@ -59,7 +59,9 @@ pub fn group_folds(
     k: usize,
 ) -> Result<Vec<(Vec<String>, Vec<usize>)>, RecognitionError> {
     if k < 2 {
-        return Err(RecognitionError::Config("--folds must be at least 2".into()));
+        return Err(RecognitionError::Config(
+            "--folds must be at least 2".into(),
+        ));
     }
     if groups.len() < k {
         return Err(RecognitionError::Config(format!(
@@ -99,7 +101,9 @@ pub fn cross_validate(
     let folds = group_folds(&groups, k)?;
     let mut out = Vec::new();
     for (i, (held_out, test_idx)) in folds.into_iter().enumerate() {
-        let train_idx: Vec<usize> = (0..ds.len()).filter(|j| test_idx.binary_search(j).is_err()).collect();
+        let train_idx: Vec<usize> = (0..ds.len())
+            .filter(|j| test_idx.binary_search(j).is_err())
+            .collect();
         let train_ds = ds.subset(&train_idx);
         let test_ds = ds.subset(&test_idx);
         let (rec, summary) = train(&train_ds, cfg, trainer)?;
@@ -114,7 +118,9 @@ pub fn cross_validate(
         on_fold(i, &fold);
         out.push(fold);
     }
-    let mean = |f: fn(&Evaluation) -> f64| out.iter().map(|x| f(&x.evaluation)).sum::<f64>() / out.len() as f64;
+    let mean = |f: fn(&Evaluation) -> f64| {
+        out.iter().map(|x| f(&x.evaluation)).sum::<f64>() / out.len() as f64
+    };
     Ok(CvReport {
         group_key: group_key.to_string(),
         mean_window_accuracy: mean(|e| e.window_accuracy),
@@ -132,14 +138,22 @@ mod tests {
     #[test]
     fn folds_hold_out_whole_groups_in_natural_order() {
         let mut g = BTreeMap::new();
-        for (name, idx) in [("1", vec![0, 1]), ("2", vec![2]), ("10", vec![3]), ("3", vec![4, 5])] {
+        for (name, idx) in [
+            ("1", vec![0, 1]),
+            ("2", vec![2]),
+            ("10", vec![3]),
+            ("3", vec![4, 5]),
+        ] {
             g.insert(name.to_string(), idx);
         }
         let f = group_folds(&g, 2).unwrap();
         assert_eq!(f[0].0, vec!["1", "3"]);
         assert_eq!(f[0].1, vec![0, 1, 4, 5]);
         assert_eq!(f[1].0, vec!["2", "10"]);
-        assert!(group_folds(&g, 5).unwrap_err().to_string().contains("at least 5 groups"));
+        assert!(group_folds(&g, 5)
+            .unwrap_err()
+            .to_string()
+            .contains("at least 5 groups"));
         assert!(group_folds(&g, 1).is_err());
     }
 }

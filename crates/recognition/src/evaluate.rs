@@ -72,7 +72,9 @@ pub fn evaluate(
     vote_windows: Option<usize>,
 ) -> Result<Evaluation, RecognitionError> {
     if vote_windows == Some(0) {
-        return Err(RecognitionError::Config("--vote-windows must be at least 1".into()));
+        return Err(RecognitionError::Config(
+            "--vote-windows must be at least 1".into(),
+        ));
     }
     let labels = rec.labels_of(ds)?;
     rec.preprocessor.channel_map(&ds.channels)?;

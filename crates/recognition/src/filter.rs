@@ -1,7 +1,9 @@
 //! The paper's low-pass filter (§II-B): a Butterworth filter applied forward and backward
 //! (zero phase), as `scipy.signal.sosfiltfilt` does.
 
-use sci_rs::signal::filter::design::{butter_dyn, DigitalFilter, FilterBandType, FilterOutputType, Sos};
+use sci_rs::signal::filter::design::{
+    butter_dyn, DigitalFilter, FilterBandType, FilterOutputType, Sos,
+};
 use sci_rs::signal::filter::{sosfilt_dyn, sosfilt_zi_dyn};
 use serde::{Deserialize, Serialize};
 
@@ -163,7 +165,14 @@ mod tests {
         let f = LowPass::new(2.0, 4, 10.0).unwrap();
         let sos = f.sos();
         let expect_sos = [
-            [0.046582906636443676, 0.09316581327288735, 0.046582906636443676, 1.0, -0.32897567737095285, 0.06458765491644297],
+            [
+                0.046582906636443676,
+                0.09316581327288735,
+                0.046582906636443676,
+                1.0,
+                -0.32897567737095285,
+                0.06458765491644297,
+            ],
             [1.0, 2.0, 1.0, 1.0, -0.4531195206523847, 0.4663255707632367],
         ];
         for (s, e) in sos.iter().zip(&expect_sos) {
@@ -172,7 +181,14 @@ mod tests {
             }
         }
         let y = f.filtfilt(&signal(40));
-        let expect = [0.499511914565, 0.374742004596, 1.08904915959, -0.756300129411, -0.460764843956, 0.116019672656];
+        let expect = [
+            0.499511914565,
+            0.374742004596,
+            1.08904915959,
+            -0.756300129411,
+            -0.460764843956,
+            0.116019672656,
+        ];
         for (&i, &e) in [0usize, 1, 5, 17, 38, 39].iter().zip(&expect) {
             assert!(close(y[i], e), "y[{i}] = {} vs scipy {e}", y[i]);
         }
@@ -182,7 +198,14 @@ mod tests {
     #[test]
     fn matches_scipy_order2_cutoff1() {
         let y = LowPass::new(1.0, 2, 10.0).unwrap().filtfilt(&signal(40));
-        let expect = [0.500759153271, 0.570254706179, 0.961273828826, -0.714756432123, -0.19903252238, 0.108922418602];
+        let expect = [
+            0.500759153271,
+            0.570254706179,
+            0.961273828826,
+            -0.714756432123,
+            -0.19903252238,
+            0.108922418602,
+        ];
         for (&i, &e) in [0usize, 1, 5, 17, 38, 39].iter().zip(&expect) {
             assert!(close(y[i], e), "y[{i}] = {} vs scipy {e}", y[i]);
         }
@@ -195,7 +218,16 @@ mod tests {
         assert_eq!(f.pad_len(8), 7);
         assert_eq!(f.pad_len(100), 15);
         let y = f.filtfilt(&signal(8));
-        let expect = [0.505563890534, 0.36762870332, 0.44365604236, 0.731355661712, 1.03581405152, 1.15533260454, 0.999981541907, 0.647487086764];
+        let expect = [
+            0.505563890534,
+            0.36762870332,
+            0.44365604236,
+            0.731355661712,
+            1.03581405152,
+            1.15533260454,
+            0.999981541907,
+            0.647487086764,
+        ];
         for (a, e) in y.iter().zip(&expect) {
             assert!(close(*a, *e), "{a} vs scipy {e}");
         }

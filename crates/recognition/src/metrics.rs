@@ -48,7 +48,10 @@ mod tests {
         let p = [0, 0, 0, 1, 1, 0, 2];
         assert!((accuracy(&t, &p) - 5.0 / 7.0).abs() < 1e-12);
         assert!((balanced_accuracy(&t, &p, 3) - 0.75).abs() < 1e-12);
-        assert_eq!(confusion(&t, &p, 3), vec![vec![3, 1, 0], vec![1, 1, 0], vec![0, 0, 1]]);
+        assert_eq!(
+            confusion(&t, &p, 3),
+            vec![vec![3, 1, 0], vec![1, 1, 0], vec![0, 0, 1]]
+        );
     }
 
     #[test]

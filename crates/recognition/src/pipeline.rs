@@ -10,7 +10,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::filter::{LowPass, LowPassSpec};
-use crate::preprocess::{select, FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures};
+use crate::preprocess::{
+    select, FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures,
+};
 use crate::stream::StreamingRecognizer;
 use crate::RecognitionError;
 
@@ -30,7 +32,9 @@ impl std::str::FromStr for ClassWeight {
         match s {
             "none" => Ok(ClassWeight::None),
             "balanced" => Ok(ClassWeight::Balanced),
-            _ => Err(format!("unknown class weight `{s}`: expected `none` or `balanced`")),
+            _ => Err(format!(
+                "unknown class weight `{s}`: expected `none` or `balanced`"
+            )),
         }
     }
 }
@@ -78,10 +82,14 @@ impl Default for PipelineConfig {
 impl PipelineConfig {
     pub fn validate(&self) -> Result<(), RecognitionError> {
         if self.window == 0 {
-            return Err(RecognitionError::Config("--window must be at least 1".into()));
+            return Err(RecognitionError::Config(
+                "--window must be at least 1".into(),
+            ));
         }
         if self.stride == 0 {
-            return Err(RecognitionError::Config("--stride must be at least 1".into()));
+            return Err(RecognitionError::Config(
+                "--stride must be at least 1".into(),
+            ));
         }
         if let FilterChoice::Cutoff(c) = self.filter {
             LowPass::new(c, self.filter_order, self.rate_hz)?;
@@ -161,7 +169,14 @@ impl Recognizer {
     pub fn windows(&self, ds: &Dataset, stride: usize) -> Result<WindowSet, RecognitionError> {
         let labels = self.labels_of(ds)?;
         let map = self.preprocessor.channel_map(&ds.channels)?;
-        Ok(build_windows(&self.preprocessor, ds, &labels, &map, self.window, stride))
+        Ok(build_windows(
+            &self.preprocessor,
+            ds,
+            &labels,
+            &map,
+            self.window,
+            stride,
+        ))
     }
 
     /// Probability distributions of windows (`len × m`).
@@ -208,7 +223,9 @@ pub(crate) fn build_windows(
         .collect();
     let skipped_short = ds.episodes.iter().filter(|e| e.len() < w).count();
     let mut windows = Windows::new(pre.rows(w), c);
-    windows.data.reserve(parts.iter().map(|p| p.data.len()).sum());
+    windows
+        .data
+        .reserve(parts.iter().map(|p| p.data.len()).sum());
     for p in &parts {
         windows.append(p);
     }
@@ -226,7 +243,9 @@ pub fn train(
 ) -> Result<(Recognizer, TrainSummary), RecognitionError> {
     cfg.validate()?;
     if train.is_empty() {
-        return Err(RecognitionError::Mismatch("the training data has no episodes".into()));
+        return Err(RecognitionError::Mismatch(
+            "the training data has no episodes".into(),
+        ));
     }
     let mut summary = TrainSummary {
         episodes: train.len(),

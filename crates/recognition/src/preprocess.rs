@@ -36,7 +36,9 @@ impl FromStr for Reference {
         match s {
             "first" => Ok(Reference::First),
             "none" => Ok(Reference::None),
-            _ => Err(format!("unknown reference `{s}`: expected `first` or `none`")),
+            _ => Err(format!(
+                "unknown reference `{s}`: expected `first` or `none`"
+            )),
         }
     }
 }
@@ -171,8 +173,19 @@ pub enum WindowFeatures {
 /// computed on each channel and again on its first difference (velocity), so a window gives
 /// `2 * STATS.len()` rows.
 pub const STATS: [&str; 13] = [
-    "mean", "std", "min", "max", "q10", "q25", "median", "q75", "q90", "mean|diff|", "std(diff)",
-    "slope", "last-first",
+    "mean",
+    "std",
+    "min",
+    "max",
+    "q10",
+    "q25",
+    "median",
+    "q75",
+    "q90",
+    "mean|diff|",
+    "std(diff)",
+    "slope",
+    "last-first",
 ];
 
 impl FromStr for WindowFeatures {
@@ -182,7 +195,9 @@ impl FromStr for WindowFeatures {
             "raw" => Ok(WindowFeatures::Raw),
             "stats" => Ok(WindowFeatures::Stats),
             "raw+stats" => Ok(WindowFeatures::RawStats),
-            _ => Err(format!("unknown window features `{s}`: expected raw, stats or raw+stats")),
+            _ => Err(format!(
+                "unknown window features `{s}`: expected raw, stats or raw+stats"
+            )),
         }
     }
 }
@@ -231,7 +246,13 @@ fn push_stats(x: &[f64], c: usize, out: &mut Vec<f32>) {
             series[t] = x[t * c + k];
         }
         for t in 0..w {
-            diffs[t] = if w < 2 { 0.0 } else if t == 0 { series[1] - series[0] } else { series[t] - series[t - 1] };
+            diffs[t] = if w < 2 {
+                0.0
+            } else if t == 0 {
+                series[1] - series[0]
+            } else {
+                series[t] - series[t - 1]
+            };
         }
         for (block, s) in [&series, &diffs].into_iter().enumerate() {
             for (j, v) in series_stats(s).iter().enumerate() {
@@ -253,7 +274,11 @@ fn series_stats(x: &[f64]) -> [f64; 13] {
         let pos = p * (w - 1) as f64;
         let i = pos.floor() as usize;
         let frac = pos - i as f64;
-        if i + 1 < w { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[i] }
+        if i + 1 < w {
+            sorted[i] + frac * (sorted[i + 1] - sorted[i])
+        } else {
+            sorted[i]
+        }
     };
     let nd = (w.saturating_sub(1)).max(1) as f64;
     let d = x.windows(2).map(|p| p[1] - p[0]);
@@ -312,8 +337,11 @@ impl Preprocessor {
             .filter(|&i| features.includes(train.channels[i].role))
             .collect();
         if idx.is_empty() {
-            let have: Vec<String> =
-                train.channels.iter().map(|c| format!("{} ({})", c.name, c.role)).collect();
+            let have: Vec<String> = train
+                .channels
+                .iter()
+                .map(|c| format!("{} ({})", c.name, c.role))
+                .collect();
             return Err(RecognitionError::Mismatch(format!(
                 "no channel has a role selected by --features {features}; the data has: {}",
                 have.join(", ")
@@ -354,7 +382,11 @@ impl Preprocessor {
             .iter()
             .map(|&s| {
                 let sd = (s / n).sqrt();
-                if sd > 1e-12 { sd } else { 1.0 }
+                if sd > 1e-12 {
+                    sd
+                } else {
+                    1.0
+                }
             })
             .collect();
         Ok(p)
@@ -369,15 +401,18 @@ impl Preprocessor {
         self.channels
             .iter()
             .map(|want| {
-                channels.iter().position(|c| c.name == want.name).ok_or_else(|| {
-                    let have: Vec<&str> = channels.iter().map(|c| c.name.as_str()).collect();
-                    RecognitionError::Mismatch(format!(
+                channels
+                    .iter()
+                    .position(|c| c.name == want.name)
+                    .ok_or_else(|| {
+                        let have: Vec<&str> = channels.iter().map(|c| c.name.as_str()).collect();
+                        RecognitionError::Mismatch(format!(
                         "the model needs channel `{}` ({}), which the data lacks; the data has: {}",
                         want.name,
                         want.role,
                         have.join(", ")
                     ))
-                })
+                    })
             })
             .collect()
     }
@@ -468,18 +503,37 @@ mod tests {
             Channel::new("t", Role::Torque),
             Channel::new("x", Role::Truth),
         ];
-        let e1 = Episode::new("1", "p", 3, vec![1.0, 10.0, 0.0, 2.0, 12.0, 0.0, 3.0, 14.0, 0.0]);
-        let e2 = Episode::new("2", "q", 3, vec![5.0, 0.0, 0.0, 5.0, 2.0, 0.0, 5.0, 4.0, 0.0]);
+        let e1 = Episode::new(
+            "1",
+            "p",
+            3,
+            vec![1.0, 10.0, 0.0, 2.0, 12.0, 0.0, 3.0, 14.0, 0.0],
+        );
+        let e2 = Episode::new(
+            "2",
+            "q",
+            3,
+            vec![5.0, 0.0, 0.0, 5.0, 2.0, 0.0, 5.0, 4.0, 0.0],
+        );
         Dataset::new(ch, vec![e1, e2]).unwrap()
     }
 
     #[test]
     fn parses_feature_sets() {
-        assert_eq!("angles,torques".parse::<FeatureSet>().unwrap(), FeatureSet::default());
+        assert_eq!(
+            "angles,torques".parse::<FeatureSet>().unwrap(),
+            FeatureSet::default()
+        );
         assert_eq!("all".parse::<FeatureSet>().unwrap(), FeatureSet::All);
         assert!("truth".parse::<FeatureSet>().is_err());
-        assert!("angles,speed".parse::<FeatureSet>().unwrap_err().contains("speed"));
-        assert_eq!("2.5".parse::<FilterChoice>().unwrap(), FilterChoice::Cutoff(2.5));
+        assert!("angles,speed"
+            .parse::<FeatureSet>()
+            .unwrap_err()
+            .contains("speed"));
+        assert_eq!(
+            "2.5".parse::<FilterChoice>().unwrap(),
+            FilterChoice::Cutoff(2.5)
+        );
         assert!("-1".parse::<FilterChoice>().is_err());
     }
 
@@ -505,7 +559,8 @@ mod tests {
 
     #[test]
     fn window_stats_follow_their_definitions() {
-        let mut p = Preprocessor::fit(&ds(), &FeatureSet::default(), Reference::None, None).unwrap();
+        let mut p =
+            Preprocessor::fit(&ds(), &FeatureSet::default(), Reference::None, None).unwrap();
         p.window_features = WindowFeatures::RawStats;
         // channel 0: 0, 1, 3 ; channel 1: 2, 2, 2
         let x = [0.0, 2.0, 1.0, 2.0, 3.0, 2.0];
@@ -521,14 +576,23 @@ mod tests {
         assert!((s("std", 0) - (14.0f32 / 9.0).sqrt()).abs() < 1e-6);
         assert_eq!((s("min", 0), s("max", 0)), (0.0, 3.0));
         // numpy.quantile([0, 1, 3], [0.1, 0.25, 0.5, 0.75, 0.9]) = 0.2, 0.5, 1, 2, 2.6
-        for (name, v) in [("q10", 0.2), ("q25", 0.5), ("median", 1.0), ("q75", 2.0), ("q90", 2.6)] {
+        for (name, v) in [
+            ("q10", 0.2),
+            ("q25", 0.5),
+            ("median", 1.0),
+            ("q75", 2.0),
+            ("q90", 2.6),
+        ] {
             assert!((s(name, 0) - v).abs() < 1e-6, "{name}");
         }
         assert_eq!(s("last-first", 0), 3.0);
         assert!((s("slope", 0) - 1.5).abs() < 1e-6);
         assert_eq!(s("mean|diff|", 0), 1.5);
         assert_eq!(s("std(diff)", 0), 0.5);
-        assert_eq!((s("std", 1), s("slope", 1), s("mean|diff|", 1)), (0.0, 0.0, 0.0));
+        assert_eq!(
+            (s("std", 1), s("slope", 1), s("mean|diff|", 1)),
+            (0.0, 0.0, 0.0)
+        );
         // differences of channel 0: 1, 1, 2
         assert!((at(1, "mean", 0) - 4.0 / 3.0).abs() < 1e-6);
         assert_eq!(at(1, "last-first", 0), 1.0);
@@ -542,14 +606,19 @@ mod tests {
     #[test]
     fn reports_missing_channels_by_name() {
         let p = Preprocessor::fit(&ds(), &FeatureSet::default(), Reference::None, None).unwrap();
-        let e = p.channel_map(&[Channel::new("a", Role::Angle)]).unwrap_err().to_string();
+        let e = p
+            .channel_map(&[Channel::new("a", Role::Angle)])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("`t`") && e.contains("torque"), "{e}");
     }
 
     #[test]
     fn no_selected_channel_is_an_error() {
         let fs: FeatureSet = "actions".parse().unwrap();
-        let e = Preprocessor::fit(&ds(), &fs, Reference::None, None).unwrap_err().to_string();
+        let e = Preprocessor::fit(&ds(), &fs, Reference::None, None)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--features actions"), "{e}");
     }
 }

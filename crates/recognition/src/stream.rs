@@ -65,7 +65,10 @@ impl<'a> StreamingRecognizer<'a> {
             )));
         }
         if let Some(bad) = state.iter().find(|v| !v.is_finite()) {
-            return Err(RecognitionError::Mismatch(format!("state {} has a non-finite value {bad}", self.step)));
+            return Err(RecognitionError::Mismatch(format!(
+                "state {} has a non-finite value {bad}",
+                self.step
+            )));
         }
         let mut x = state.to_vec();
         if pre.reference == crate::Reference::First {

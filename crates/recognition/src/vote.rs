@@ -29,7 +29,11 @@ impl MajorityVote {
 
     /// Adds one window's distribution `p_t`.
     pub fn add(&mut self, p: &[f64]) {
-        assert_eq!(p.len(), self.sums.len(), "distribution has the wrong number of classes");
+        assert_eq!(
+            p.len(),
+            self.sums.len(),
+            "distribution has the wrong number of classes"
+        );
         for (s, &x) in self.sums.iter_mut().zip(p) {
             *s += x;
         }

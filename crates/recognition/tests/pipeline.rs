@@ -31,7 +31,13 @@ impl Classifier for Centroid {
             let d: Vec<f64> = self
                 .means
                 .iter()
-                .map(|m| -m.iter().zip(v).map(|(a, &b)| (a - b as f64).powi(2)).sum::<f64>() / v.len() as f64)
+                .map(|m| {
+                    -m.iter()
+                        .zip(v)
+                        .map(|(a, &b)| (a - b as f64).powi(2))
+                        .sum::<f64>()
+                        / v.len() as f64
+                })
                 .collect();
             let mx = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let e: Vec<f64> = d.iter().map(|x| (x - mx).exp()).collect();
@@ -56,11 +62,18 @@ fn decode(kind: &str, b: &[u8]) -> Option<Result<Box<dyn Classifier>, ModelError
         return None;
     }
     let (w, c, m) = (b[0] as usize, b[1] as usize, b[2] as usize);
-    let vals: Vec<f64> = b[3..].chunks(8).map(|x| f64::from_le_bytes(x.try_into().unwrap())).collect();
+    let vals: Vec<f64> = b[3..]
+        .chunks(8)
+        .map(|x| f64::from_le_bytes(x.try_into().unwrap()))
+        .collect();
     if vals.len() != w * c * m {
         return Some(Err(ModelError::Corrupt("size".into())));
     }
-    Some(Ok(Box::new(Centroid { w, c, means: vals.chunks(w * c).map(<[f64]>::to_vec).collect() })))
+    Some(Ok(Box::new(Centroid {
+        w,
+        c,
+        means: vals.chunks(w * c).map(<[f64]>::to_vec).collect(),
+    })))
 }
 
 struct CentroidTrainer;
@@ -83,7 +96,11 @@ impl Trainer for CentroidTrainer {
         for (m, k) in means.iter_mut().zip(&n) {
             m.iter_mut().for_each(|v| *v /= k.max(1.0));
         }
-        Ok(Box::new(Centroid { w: x.w, c: x.c, means }))
+        Ok(Box::new(Centroid {
+            w: x.w,
+            c: x.c,
+            means,
+        }))
     }
 }
 
@@ -104,24 +121,46 @@ fn dataset(n_per_class: usize, len: usize) -> Dataset {
             for t in 0..len {
                 let t = t as f64;
                 let noise = ((t * 7.3 + k as f64 * 1.7).sin()) * 0.2;
-                v.extend([offset + 0.1 * t, offset + slope * 0.1 * t + noise, 1.0, slope]);
+                v.extend([
+                    offset + 0.1 * t,
+                    offset + slope * 0.1 * t + noise,
+                    1.0,
+                    slope,
+                ]);
             }
-            eps.push(Episode::new(format!("{label}-{k}"), label, 4, v).with_meta("plan", (k % 3).to_string()));
+            eps.push(
+                Episode::new(format!("{label}-{k}"), label, 4, v)
+                    .with_meta("plan", (k % 3).to_string()),
+            );
         }
     }
     Dataset::new(ch, eps).unwrap()
 }
 
 fn config() -> PipelineConfig {
-    PipelineConfig { window: 10, stride: 2, filter: FilterChoice::Cutoff(2.0), ..Default::default() }
+    PipelineConfig {
+        window: 10,
+        stride: 2,
+        filter: FilterChoice::Cutoff(2.0),
+        ..Default::default()
+    }
 }
 
 #[test]
 fn recognizes_and_votes() {
     let (rec, summary) = train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap();
     assert_eq!(summary.windows, 12 * 16);
-    let names: Vec<&str> = rec.preprocessor.channels.iter().map(|c| c.name.as_str()).collect();
-    assert_eq!(names, ["pos", "load"], "default features are angles and torques, never truth");
+    let names: Vec<&str> = rec
+        .preprocessor
+        .channels
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["pos", "load"],
+        "default features are angles and torques, never truth"
+    );
     let ev = evaluate(&rec, &dataset(4, 40), None).unwrap();
     assert_eq!(ev.episode_count, 8);
     assert_eq!(ev.window_count, 8 * 31);
@@ -133,9 +172,19 @@ fn recognizes_and_votes() {
 
 #[test]
 fn without_reference_the_session_offset_confuses() {
-    let cfg = PipelineConfig { reference: Reference::None, ..config() };
+    let cfg = PipelineConfig {
+        reference: Reference::None,
+        ..config()
+    };
     let (rec, _) = train(&dataset(6, 40), &cfg, &CentroidTrainer).unwrap();
-    let with = evaluate(&train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap().0, &dataset(4, 40), None).unwrap();
+    let with = evaluate(
+        &train(&dataset(6, 40), &config(), &CentroidTrainer)
+            .unwrap()
+            .0,
+        &dataset(4, 40),
+        None,
+    )
+    .unwrap();
     let without = evaluate(&rec, &dataset(4, 40), None).unwrap();
     assert!(without.window_accuracy < with.window_accuracy);
 }
@@ -159,7 +208,11 @@ fn streaming_gives_the_same_probabilities_as_offline_windows() {
     assert_eq!(outputs.len(), 21);
     assert_eq!(outputs[0].step, 9, "first inference once w states arrived");
     for (k, o) in outputs.iter().enumerate() {
-        assert_eq!(o.probabilities, probs[k * 2..k * 2 + 2].to_vec(), "window {k}");
+        assert_eq!(
+            o.probabilities,
+            probs[k * 2..k * 2 + 2].to_vec(),
+            "window {k}"
+        );
         assert_eq!(o.windows, k + 1);
     }
     let ev = evaluate(&rec, &test.subset(&[0]), None).unwrap();
@@ -174,7 +227,9 @@ fn short_episodes_are_skipped_and_counted() {
     ds.episodes[0].values.truncate(4 * 5);
     let (_, summary) = train(&ds, &config(), &CentroidTrainer).unwrap();
     assert_eq!(summary.skipped_short, 1);
-    let err = train(&dataset(2, 5), &config(), &CentroidTrainer).unwrap_err().to_string();
+    let err = train(&dataset(2, 5), &config(), &CentroidTrainer)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("shorter than the window length 10"), "{err}");
 }
 
@@ -194,45 +249,80 @@ fn unknown_label_and_missing_channel_are_clear_errors() {
 
 #[test]
 fn auto_filter_searches_and_reports() {
-    let cfg = PipelineConfig { filter: FilterChoice::Auto, ..config() };
+    let cfg = PipelineConfig {
+        filter: FilterChoice::Auto,
+        ..config()
+    };
     let (rec, summary) = train(&dataset(6, 40), &cfg, &CentroidTrainer).unwrap();
     assert!(summary.filter_search.len() >= 6);
-    assert!(summary.filter_search[0].filter.is_none(), "no filter is a candidate");
-    let best = summary.filter_search.iter().map(|t| t.accuracy).fold(0.0, f64::max);
+    assert!(
+        summary.filter_search[0].filter.is_none(),
+        "no filter is a candidate"
+    );
+    let best = summary
+        .filter_search
+        .iter()
+        .map(|t| t.accuracy)
+        .fold(0.0, f64::max);
     let chosen = rec.preprocessor.filter.as_ref().map(|f| f.spec());
-    let chosen_acc = summary.filter_search.iter().find(|t| t.filter == chosen).unwrap().accuracy;
+    let chosen_acc = summary
+        .filter_search
+        .iter()
+        .find(|t| t.filter == chosen)
+        .unwrap()
+        .accuracy;
     assert_eq!(chosen_acc, best);
 }
 
 #[test]
 fn bundle_round_trip_and_corruption() {
-    let cfg = PipelineConfig { features: "all".parse::<FeatureSet>().unwrap(), ..config() };
+    let cfg = PipelineConfig {
+        features: "all".parse::<FeatureSet>().unwrap(),
+        ..config()
+    };
     let (rec, summary) = train(&dataset(3, 40), &cfg, &CentroidTrainer).unwrap();
     let test = dataset(2, 40);
     let before = rec.predict_proba(&rec.windows(&test, 1).unwrap().windows);
-    let bundle = Bundle { recognizer: rec, source: Source::default(), summary };
+    let bundle = Bundle {
+        recognizer: rec,
+        source: Source::default(),
+        summary,
+    };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.proprio");
     bundle.save(&path).unwrap();
     let back = Bundle::load(&path, &[decode]).unwrap();
-    let after = back.recognizer.predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
+    let after = back
+        .recognizer
+        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
     assert_eq!(before, after);
     assert_eq!(back.recognizer.preprocessor.channels.len(), 3);
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no temporary file left");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "no temporary file left"
+    );
 
     let mut bytes = std::fs::read(&path).unwrap();
     let n = bytes.len();
     bytes[n - 3] ^= 0xff;
     let e = Bundle::from_bytes(&bytes, &[decode]).err().unwrap();
     assert!(e.contains("corrupt"), "{e}");
-    let e = Bundle::from_bytes(&bytes[..n / 2], &[decode]).err().unwrap();
+    let e = Bundle::from_bytes(&bytes[..n / 2], &[decode])
+        .err()
+        .unwrap();
     assert!(e.contains("corrupt"), "{e}");
     let mut v2 = std::fs::read(&path).unwrap();
     v2[8] = 2;
     let e = Bundle::from_bytes(&v2, &[decode]).err().unwrap();
     assert!(e.contains("version 2"), "{e}");
-    let e = Bundle::from_bytes(b"hello world, not a model", &[decode]).err().unwrap();
+    let e = Bundle::from_bytes(b"hello world, not a model", &[decode])
+        .err()
+        .unwrap();
     assert!(e.contains("not a proprio model"), "{e}");
-    let e = Bundle::load(&dir.path().join("missing"), &[decode]).err().unwrap().to_string();
+    let e = Bundle::load(&dir.path().join("missing"), &[decode])
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("missing") && e.contains("cannot read"), "{e}");
 }
