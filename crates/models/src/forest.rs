@@ -270,25 +270,9 @@ impl RandomForestValidParams {
             min_samples_split: p.min_samples_split,
             min_samples_leaf: p.min_samples_leaf,
             bootstrap: p.bootstrap,
-            weighted_draw: data.class_weight.map(|_| {
-                let mut members = vec![Vec::new(); data.n_classes];
-                for (i, &l) in labels.iter().enumerate() {
-                    members[l as usize].push(i as u32);
-                }
-                let mass: Vec<f64> = (0..data.n_classes)
-                    .map(|c| class_weight[c] * members[c].len() as f64)
-                    .collect();
-                let total: f64 = mass.iter().sum();
-                let mut acc = 0.0;
-                let cdf = mass
-                    .iter()
-                    .map(|m| {
-                        acc += m / total;
-                        acc
-                    })
-                    .collect();
-                (members, cdf)
-            }),
+            weighted_draw: data
+                .class_weight
+                .map(|_| weighted_draw(&labels, &class_weight, data.n_classes)),
         };
         // `collect` keeps tree order, and each tree depends on (seed, index) alone.
         let trees: Vec<Tree> = (0..p.n_trees)
@@ -585,9 +569,8 @@ struct GrowContext<'a, T> {
     min_samples_split: usize,
     min_samples_leaf: usize,
     bootstrap: bool,
-    /// With class weights: the windows of each class and the cumulative probability of
-    /// drawing each class in a bootstrap (weight × count, normalized).
-    weighted_draw: Option<(Vec<Vec<u32>>, Vec<f64>)>,
+    /// With class weights: how the bootstrap draws windows.
+    weighted_draw: Option<WeightedDraw>,
 }
 
 /// Buffers reused from node to node and tree to tree on one thread.
@@ -667,43 +650,74 @@ struct Split {
     proxy: f64,
 }
 
+/// The windows of each class and the cumulative probability of drawing each class in a
+/// weighted bootstrap (class weight × window count, normalized).
+type WeightedDraw = (Vec<Vec<u32>>, Vec<f64>);
+
+fn weighted_draw(labels: &[u32], class_weight: &[f64], n_classes: usize) -> WeightedDraw {
+    let mut members = vec![Vec::new(); n_classes];
+    for (i, &l) in labels.iter().enumerate() {
+        members[l as usize].push(i as u32);
+    }
+    let mass: Vec<f64> = (0..n_classes)
+        .map(|c| class_weight[c] * members[c].len() as f64)
+        .collect();
+    let total: f64 = mass.iter().sum();
+    let mut acc = 0.0;
+    let cdf = mass
+        .iter()
+        .map(|m| {
+            acc += m / total;
+            acc
+        })
+        .collect();
+    (members, cdf)
+}
+
+/// Each window's weight in one tree: its bootstrap count, or its class weight without
+/// bootstrap.
+fn draw_bootstrap<T>(ctx: &GrowContext<'_, T>, weight: &mut [f64], rng: &mut ChaCha8Rng) {
+    let (n, k) = (ctx.n, ctx.n_classes);
+    weight.iter_mut().for_each(|w| *w = 0.0);
+    if !ctx.bootstrap {
+        for (w, &l) in weight.iter_mut().zip(ctx.labels) {
+            *w = ctx.class_weight[l as usize];
+        }
+        return;
+    }
+    match &ctx.weighted_draw {
+        None => {
+            for _ in 0..n {
+                weight[rng.random_range(0..n)] += 1.0;
+            }
+        }
+        // As scikit-learn (≥ 1.7): with sample weights the bootstrap draws windows with
+        // probability proportional to their weight, and the tree weighs them by their count
+        // alone. Drawing the class first, then a window of it, is the same distribution, since
+        // all windows of a class weigh the same.
+        Some((members, cdf)) => {
+            for _ in 0..n {
+                let u: f64 = rng.random();
+                let c = cdf.partition_point(|&x| x <= u).min(k - 1);
+                // Rounding can leave `u` past the last class of positive mass.
+                let c = if members[c].is_empty() || ctx.class_weight[c] <= 0.0 {
+                    (0..k)
+                        .rposition(|j| !members[j].is_empty() && ctx.class_weight[j] > 0.0)
+                        .unwrap_or(c)
+                } else {
+                    c
+                };
+                let of_class = &members[c];
+                weight[of_class[rng.random_range(0..of_class.len())] as usize] += 1.0;
+            }
+        }
+    }
+}
+
 fn grow_tree<T: Rank>(ctx: &GrowContext<'_, T>, ws: &mut Workspace, rng: &mut ChaCha8Rng) -> Tree {
     let n = ctx.n;
     let k = ctx.n_classes;
-    ws.weight.iter_mut().for_each(|w| *w = 0.0);
-    if ctx.bootstrap {
-        match &ctx.weighted_draw {
-            None => {
-                for _ in 0..n {
-                    ws.weight[rng.random_range(0..n)] += 1.0;
-                }
-            }
-            // As scikit-learn (≥ 1.7): with sample weights the bootstrap draws windows with
-            // probability proportional to their weight, and the tree weighs them by their
-            // count alone. Drawing the class first, then a window of it, is the same
-            // distribution, since all windows of a class weigh the same.
-            Some((members, cdf)) => {
-                for _ in 0..n {
-                    let u: f64 = rng.random();
-                    let c = cdf.partition_point(|&x| x <= u).min(k - 1);
-                    // Rounding can leave `u` past the last class of positive mass.
-                    let c = if members[c].is_empty() || ctx.class_weight[c] <= 0.0 {
-                        (0..k)
-                            .rposition(|j| !members[j].is_empty() && ctx.class_weight[j] > 0.0)
-                            .unwrap_or(c)
-                    } else {
-                        c
-                    };
-                    let of_class = &members[c];
-                    ws.weight[of_class[rng.random_range(0..of_class.len())] as usize] += 1.0;
-                }
-            }
-        }
-    } else {
-        for i in 0..n {
-            ws.weight[i] = ctx.class_weight[ctx.labels[i] as usize];
-        }
-    }
+    draw_bootstrap(ctx, &mut ws.weight, rng);
     // The feature order is permuted in place by the draws: reset it, or a tree would depend on
     // the trees grown before it on the same thread.
     for (i, f) in ws.features.iter_mut().enumerate() {
@@ -1194,5 +1208,61 @@ mod tests {
         for row in rf.predict_proba(&train).chunks(5) {
             assert_eq!(&row[2..], &[0.0, 0.0, 0.0]);
         }
+    }
+
+    #[test]
+    fn balanced_bootstrap_draws_classes_in_proportion_to_their_weight() {
+        // 900 windows of class 0, 100 of class 1: balanced weights give both classes the same
+        // mass, so a bootstrap holds about as many draws of each (unweighted: 10 % of class 1).
+        let labels: Vec<u32> = (0..1000).map(|i| u32::from(i >= 900)).collect();
+        let ls: Vec<usize> = labels.iter().map(|&l| l as usize).collect();
+        let cw = crate::balanced_class_weights(&ls, 2);
+        let ctx = GrowContext::<u16> {
+            columns: &[],
+            values: &[],
+            offsets: &[],
+            rank_bits: 1,
+            labels: &labels,
+            class_weight: &cw,
+            n: labels.len(),
+            n_classes: 2,
+            max_features: 1,
+            max_depth: usize::MAX,
+            min_samples_split: 2,
+            min_samples_leaf: 1,
+            bootstrap: true,
+            weighted_draw: Some(weighted_draw(&labels, &cw, 2)),
+        };
+        let mut weight = vec![0.0; labels.len()];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        draw_bootstrap(&ctx, &mut weight, &mut rng);
+        let total: f64 = weight.iter().sum();
+        let minority: f64 = weight[900..].iter().sum();
+        assert_eq!(total, 1000.0, "n draws");
+        assert!(
+            (minority / total - 0.5).abs() < 0.05,
+            "class 1 share {}",
+            minority / total
+        );
+        let unweighted = GrowContext {
+            weighted_draw: None,
+            ..ctx
+        };
+        draw_bootstrap(&unweighted, &mut weight, &mut rng);
+        let share = weight[900..].iter().sum::<f64>() / 1000.0;
+        assert!(
+            (share - 0.1).abs() < 0.03,
+            "unweighted class 1 share {share}"
+        );
+        let plain = GrowContext {
+            bootstrap: false,
+            ..unweighted
+        };
+        draw_bootstrap(&plain, &mut weight, &mut rng);
+        assert_eq!(
+            (weight[0], weight[999]),
+            (cw[0], cw[1]),
+            "without bootstrap: class weights"
+        );
     }
 }

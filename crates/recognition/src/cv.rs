@@ -52,12 +52,15 @@ impl CvReport {
     }
 }
 
+/// The groups a fold holds out, and their episode indices (sorted).
+pub type FoldGroups = (Vec<String>, Vec<usize>);
+
 /// Assigns groups to `k` folds: groups in natural order (numbers numerically), group `i`
 /// to fold `i mod k`. Deterministic, so that every model is compared on the same folds.
 pub fn group_folds(
     groups: &BTreeMap<String, Vec<usize>>,
     k: usize,
-) -> Result<Vec<(Vec<String>, Vec<usize>)>, RecognitionError> {
+) -> Result<Vec<FoldGroups>, RecognitionError> {
     if k < 2 {
         return Err(RecognitionError::Config(
             "--folds must be at least 2".into(),
