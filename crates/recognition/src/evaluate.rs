@@ -6,7 +6,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::metrics::{accuracy, balanced_accuracy, confusion};
-use crate::pipeline::Recognizer;
+use crate::pipeline::{build_windows, Recognizer};
 use crate::vote::MajorityVote;
 use crate::RecognitionError;
 
@@ -77,17 +77,17 @@ pub fn evaluate(
         ));
     }
     let labels = rec.labels_of(ds)?;
-    rec.preprocessor.channel_map(&ds.channels)?;
+    let map = rec.preprocessor.channel_map(&ds.channels)?;
     let m = rec.n_classes();
     let mut win_truth = Vec::new();
     let mut win_pred = Vec::new();
     let mut episodes = Vec::new();
     let mut skipped_short = 0;
     // Chunks of episodes bound the memory of windows at stride 1.
-    let idx: Vec<usize> = (0..ds.len()).collect();
-    for chunk in idx.chunks(64) {
-        let sub = ds.subset(chunk);
-        let set = rec.windows(&sub, 1)?;
+    const CHUNK: usize = 64;
+    for (ci, chunk) in ds.episodes.chunks(CHUNK).enumerate() {
+        let chunk_labels = &labels[ci * CHUNK..ci * CHUNK + chunk.len()];
+        let set = build_windows(&rec.preprocessor, chunk, chunk_labels, &map, rec.window, 1);
         skipped_short += set.skipped_short;
         let probs = rec.predict_proba(&set.windows);
         let mut votes: Vec<MajorityVote> = (0..chunk.len()).map(|_| MajorityVote::new(m)).collect();
@@ -95,7 +95,7 @@ pub fn evaluate(
         for (j, p) in probs.chunks(m).enumerate() {
             let e = set.windows.episodes[j];
             let pred = proprio_models::argmax(p);
-            let truth = labels[chunk[e]];
+            let truth = chunk_labels[e];
             win_truth.push(truth);
             win_pred.push(pred);
             hits[e].1 += 1;
@@ -109,8 +109,8 @@ pub fn evaluate(
         for (e, vote) in votes.iter().enumerate() {
             if let Some(pred) = vote.prediction() {
                 episodes.push(EpisodeResult {
-                    id: sub.episodes[e].id.clone(),
-                    label: labels[chunk[e]],
+                    id: chunk[e].id.clone(),
+                    label: chunk_labels[e],
                     predicted: pred,
                     certainty: vote.certainty(),
                     windows: vote.count(),

@@ -1,7 +1,7 @@
 //! Training a [`Recognizer`]: preprocessing fitted on the training episodes, windows of
 //! length `w` (§II-C), class weights, and any [`Trainer`].
 
-use proprio_data::{Dataset, Windows};
+use proprio_data::{Dataset, Episode, Windows};
 use proprio_models::{balanced_class_weights, Classifier, Trainer, TrainingSet};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -171,7 +171,7 @@ impl Recognizer {
         let map = self.preprocessor.channel_map(&ds.channels)?;
         Ok(build_windows(
             &self.preprocessor,
-            ds,
+            &ds.episodes,
             &labels,
             &map,
             self.window,
@@ -190,17 +190,17 @@ impl Recognizer {
     }
 }
 
+/// Windows of `episodes` (labels and window episode indices follow the slice's order).
 pub(crate) fn build_windows(
     pre: &Preprocessor,
-    ds: &Dataset,
+    episodes: &[Episode],
     labels: &[usize],
     map: &[usize],
     w: usize,
     stride: usize,
 ) -> WindowSet {
     let c = pre.n_channels();
-    let parts: Vec<Windows> = ds
-        .episodes
+    let parts: Vec<Windows> = episodes
         .par_iter()
         .enumerate()
         .map(|(i, ep)| {
@@ -210,7 +210,7 @@ pub(crate) fn build_windows(
                 return out;
             }
             let prepared = pre.prepare(&select(ep, map));
-            out.data.reserve(n * w * c);
+            out.data.reserve(n * pre.rows(w) * c);
             for k in 0..n {
                 let start = k * stride;
                 pre.window(&prepared[start * c..(start + w) * c], &mut out.data);
@@ -221,7 +221,7 @@ pub(crate) fn build_windows(
             out
         })
         .collect();
-    let skipped_short = ds.episodes.iter().filter(|e| e.len() < w).count();
+    let skipped_short = episodes.iter().filter(|e| e.len() < w).count();
     let mut windows = Windows::new(pre.rows(w), c);
     windows
         .data
@@ -276,7 +276,7 @@ fn fit_with_filter(
     pre.window_features = cfg.window_features;
     let map = pre.channel_map(&train.channels)?;
     let labels = train.labels();
-    let set = build_windows(&pre, train, &labels, &map, cfg.window, cfg.stride);
+    let set = build_windows(&pre, &train.episodes, &labels, &map, cfg.window, cfg.stride);
     if set.windows.is_empty() {
         return Err(RecognitionError::Mismatch(format!(
             "no training windows: all {} episodes are shorter than the window length {} \

@@ -89,8 +89,7 @@ impl<'a> StreamingRecognizer<'a> {
             return Ok(None);
         }
         let mut win = Windows::new(pre.rows(w), c);
-        let prepared: Vec<f64> = self.buffer.iter().copied().collect();
-        pre.window(&prepared, &mut win.data);
+        pre.window(self.buffer.make_contiguous(), &mut win.data);
         win.labels.push(0);
         win.episodes.push(0);
         win.starts.push(step + 1 - w);
