@@ -142,3 +142,55 @@ pub fn evaluate(
         episodes,
     })
 }
+
+/// The probability distribution of every window (stride 1, in time order) of one episode.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct EpisodeScores {
+    pub id: String,
+    /// The episode's own label (it need not be a class of the model: generalization objects).
+    pub label: String,
+    /// `windows × m`, row `t` for the window ending at state `t + w − 1`.
+    pub probabilities: Vec<f64>,
+}
+
+impl EpisodeScores {
+    /// Number of windows scored.
+    pub fn windows(&self, m: usize) -> usize {
+        self.probabilities.len() / m.max(1)
+    }
+
+    /// The distribution of window `t`.
+    pub fn window(&self, t: usize, m: usize) -> &[f64] {
+        &self.probabilities[t * m..(t + 1) * m]
+    }
+}
+
+/// Every window's distribution for every episode of `ds`, without needing its labels to be
+/// classes of the model: the raw material of single-inference, vote, real-time and
+/// generalization scores. Episodes shorter than the window get no windows.
+pub fn episode_scores(
+    rec: &Recognizer,
+    ds: &Dataset,
+) -> Result<Vec<EpisodeScores>, RecognitionError> {
+    let map = rec.preprocessor.channel_map(&ds.channels)?;
+    let m = rec.n_classes();
+    let mut out = Vec::with_capacity(ds.len());
+    const CHUNK: usize = 64;
+    for chunk in ds.episodes.chunks(CHUNK) {
+        let labels = vec![0usize; chunk.len()];
+        let set = build_windows(&rec.preprocessor, chunk, &labels, &map, rec.window, 1);
+        let probs = rec.predict_proba(&set.windows);
+        let mut per: Vec<Vec<f64>> = vec![Vec::new(); chunk.len()];
+        for (j, p) in probs.chunks(m).enumerate() {
+            per[set.windows.episodes[j]].extend_from_slice(p);
+        }
+        for (ep, probabilities) in chunk.iter().zip(per) {
+            out.push(EpisodeScores {
+                id: ep.id.clone(),
+                label: ep.label.clone(),
+                probabilities,
+            });
+        }
+    }
+    Ok(out)
+}

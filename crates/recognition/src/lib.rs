@@ -23,7 +23,7 @@ mod vote;
 
 pub use bundle::{Bundle, Decoder, Source};
 pub use error::RecognitionError;
-pub use evaluate::{evaluate, Evaluation};
+pub use evaluate::{episode_scores, evaluate, EpisodeScores, Evaluation};
 pub use filter::LowPass;
 pub use pipeline::{train, ClassWeight, PipelineConfig, Recognizer, TrainSummary};
 pub use preprocess::{FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures};

@@ -1,0 +1,461 @@
+//! The run: datasets (simulated once, cached), units of work (one fit and its scores),
+//! the cache under `DIR/cache/<protocol hash>/` that lets an interrupted run resume, and the
+//! progress view.
+
+use std::collections::hash_map::DefaultHasher;
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
+use proprio_data::{Dataset, Role};
+use proprio_recognition::cv::group_folds;
+use proprio_recognition::{
+    episode_scores, train, Bundle, ClassWeight, EpisodeScores, FeatureSet, PipelineConfig, Source,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::protocol::Protocol;
+use crate::zoo::{self, ModelKind};
+
+/// The feature combinations of Table I.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Features {
+    Torques,
+    TorquesActions,
+    TorquesAngles,
+    All,
+}
+
+impl Features {
+    pub const TABLE1: [Features; 4] = [
+        Features::Torques,
+        Features::TorquesActions,
+        Features::TorquesAngles,
+        Features::All,
+    ];
+
+    /// Short name, also the key of [`crate::paper::table1`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Features::Torques => "torques",
+            Features::TorquesActions => "torques,actions",
+            Features::TorquesAngles => "torques,angles",
+            Features::All => "all",
+        }
+    }
+
+    /// The paper's row label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Features::Torques => "Torques (2)",
+            Features::TorquesActions => "Torques and actions (4)",
+            Features::TorquesAngles => "Torques and angles (4)",
+            Features::All => "Torq., ang. and act. (6)",
+        }
+    }
+
+    fn key(self) -> &'static str {
+        match self {
+            Features::Torques => "t",
+            Features::TorquesActions => "ta",
+            Features::TorquesAngles => "tq",
+            Features::All => "all",
+        }
+    }
+
+    /// The recognition core's feature set: angles, torques and actions only (never truth).
+    pub fn set(self) -> FeatureSet {
+        FeatureSet::Roles(match self {
+            Features::Torques => vec![Role::Torque],
+            Features::TorquesActions => vec![Role::Torque, Role::Action],
+            Features::TorquesAngles => vec![Role::Angle, Role::Torque],
+            Features::All => vec![Role::Angle, Role::Torque, Role::Action],
+        })
+    }
+}
+
+/// Which data a unit trains and tests on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Split {
+    /// Trained on the simulated training set (a fraction of it, one of `repeats` parts), tested
+    /// on the simulated test set and on the generalization set.
+    Sim { fraction_pct: u32, part: usize },
+    /// The real recordings: trained on all plans but the fold's, tested on the fold's.
+    Real { fold: usize },
+}
+
+/// One fit and what it is scored on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Unit {
+    pub model: ModelKind,
+    pub features: Features,
+    pub window: usize,
+    pub split: Split,
+    /// Seed of the fit (repeats of the window-length curve differ by it).
+    pub repeat: usize,
+}
+
+impl Unit {
+    /// A fit on the whole simulated training set.
+    pub fn sim(model: ModelKind, features: Features, window: usize) -> Unit {
+        Unit {
+            model,
+            features,
+            window,
+            split: Split::Sim {
+                fraction_pct: 100,
+                part: 0,
+            },
+            repeat: 0,
+        }
+    }
+
+    /// A file-name key, unique per unit.
+    pub fn key(&self) -> String {
+        let split = match self.split {
+            Split::Sim { fraction_pct, part } => format!("sim-f{fraction_pct}-p{part}"),
+            Split::Real { fold } => format!("real-fold{fold}"),
+        };
+        format!(
+            "{}_{}_w{}_{}_r{}",
+            self.model.name(),
+            self.features.key(),
+            self.window,
+            split,
+            self.repeat
+        )
+    }
+}
+
+/// Scores of a unit: on the simulated test and generalization sets, or on a real fold.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct UnitScores {
+    pub classes: Vec<String>,
+    pub train_windows: usize,
+    pub fit_seconds: f64,
+    pub test: Vec<EpisodeScores>,
+    pub generalization: Vec<EpisodeScores>,
+}
+
+/// What `reproduce` was asked to do.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub out: PathBuf,
+    pub protocol: Protocol,
+    pub seed: u64,
+    /// The real recordings (`../shared/data/openhand/train.csv.gz`); `None` skips experiment 10.
+    pub openhand: Option<PathBuf>,
+    /// Draw a progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// The three simulated datasets and the real one.
+pub struct Data {
+    pub train: Dataset,
+    pub test: Dataset,
+    pub generalization: Dataset,
+    pub real: Option<Dataset>,
+    /// Size of each simulated set, and the seconds spent simulating (0 when cached).
+    pub simulated_seconds: f64,
+}
+
+/// A run in progress: options, cache and progress.
+pub struct Runner {
+    pub opts: Options,
+    pub cache: PathBuf,
+    pub bar: ProgressBar,
+    data: OnceLock<Data>,
+    started: Instant,
+}
+
+fn hash_of(v: &impl Serialize) -> String {
+    let mut h = DefaultHasher::new();
+    serde_json::to_string(v).expect("serializes").hash(&mut h);
+    format!("{:016x}", h.finish())
+}
+
+impl Runner {
+    pub fn new(opts: Options) -> Result<Runner> {
+        opts.protocol.validate()?;
+        // Everything a cached result depends on names its folder: a rerun with other sizes or
+        // another seed never reads stale results.
+        let tag = hash_of(&(&opts.protocol, opts.seed, env!("CARGO_PKG_VERSION")));
+        let cache = opts
+            .out
+            .join("cache")
+            .join(format!("{}-{}", opts.protocol.name, tag));
+        for sub in ["data", "models", "scores"] {
+            std::fs::create_dir_all(cache.join(sub))
+                .with_context(|| format!("creating {}", cache.join(sub).display()))?;
+        }
+        let bar = if opts.progress {
+            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} fits, eta {eta} | {prefix} {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        Ok(Runner {
+            opts,
+            cache,
+            bar,
+            data: OnceLock::new(),
+            started: Instant::now(),
+        })
+    }
+
+    /// Seconds since the run started.
+    pub fn elapsed(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// The datasets, simulated (or read from the cache) on first use.
+    pub fn data(&self) -> Result<&Data> {
+        if let Some(d) = self.data.get() {
+            return Ok(d);
+        }
+        let d = self.load_data()?;
+        Ok(self.data.get_or_init(|| d))
+    }
+
+    fn load_data(&self) -> Result<Data> {
+        let p = &self.opts.protocol;
+        let cfg = proprio_sim::SimConfig::default();
+        let t0 = Instant::now();
+        let mut simulated = false;
+        let mut sim = |name: &str,
+                       objects: Vec<proprio_sim::ObjectSpec>,
+                       episodes: usize,
+                       seed: u64|
+         -> Result<Dataset> {
+            let path = self.cache.join("data").join(format!("{name}.parquet"));
+            if path.exists() {
+                return read_dataset(&path, &ReadOptions::default())
+                    .with_context(|| format!("reading the cached {}", path.display()));
+            }
+            simulated = true;
+            self.bar.set_prefix("simulating");
+            self.bar.set_message(format!(
+                "{name}: {} objects × {episodes} episodes",
+                objects.len()
+            ));
+            let opts = proprio_sim::SimOptions {
+                episodes,
+                steps: p.steps,
+                seed,
+                sessions: p.sessions,
+                ..Default::default()
+            };
+            let (ds, _) = proprio_sim::simulate(&cfg, &objects, &opts, &|| {})
+                .with_context(|| format!("simulating the {name} set"))?;
+            write_parquet(&ds, &path).with_context(|| format!("writing {}", path.display()))?;
+            Ok(ds)
+        };
+        let s = self.opts.seed;
+        let train = sim("train", proprio_sim::paper_objects(), p.train_episodes, s)?;
+        let test = sim(
+            "test",
+            proprio_sim::paper_objects(),
+            p.test_episodes,
+            s.wrapping_add(1_000_000),
+        )?;
+        let generalization = sim(
+            "generalization",
+            proprio_sim::generalization_objects(),
+            p.generalization_episodes,
+            s.wrapping_add(2_000_000),
+        )?;
+        let simulated_seconds = if simulated {
+            t0.elapsed().as_secs_f64()
+        } else {
+            0.0
+        };
+        let real = match &self.opts.openhand {
+            None => None,
+            Some(path) => Some(read_openhand(path)?),
+        };
+        Ok(Data {
+            train,
+            test,
+            generalization,
+            real,
+            simulated_seconds,
+        })
+    }
+
+    fn scores_path(&self, u: &Unit) -> PathBuf {
+        self.cache.join("scores").join(format!("{}.json", u.key()))
+    }
+
+    /// Whether a unit's scores are cached.
+    pub fn is_done(&self, u: &Unit) -> bool {
+        self.scores_path(u).exists()
+    }
+
+    /// Runs `units` that are not cached yet, in order, advancing the bar.
+    pub fn run_units(&self, experiment: &str, units: &[Unit]) -> Result<()> {
+        self.bar.set_prefix(experiment.to_string());
+        for u in units {
+            if !self.is_done(u) {
+                self.bar.set_message(u.key());
+                self.run_unit(u)
+                    .with_context(|| format!("{experiment}: {}", u.key()))?;
+            }
+            self.bar.inc(1);
+        }
+        Ok(())
+    }
+
+    /// The cached scores of a unit (it must have run).
+    pub fn scores(&self, u: &Unit) -> Result<UnitScores> {
+        let path = self.scores_path(u);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {} (has the unit run?)", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    }
+
+    fn run_unit(&self, u: &Unit) -> Result<()> {
+        let data = self.data()?;
+        let p = &self.opts.protocol;
+        // Training data, test data, training stride, class weights.
+        let (train_ds, real_test, stride, class_weight) = match u.split {
+            Split::Sim { fraction_pct, part } => {
+                let idx = fraction_part(&data.train, fraction_pct as f64 / 100.0, part, p.repeats);
+                let stride = p.train_stride(p.steps + 1, u.window);
+                (data.train.subset(&idx), None, stride, ClassWeight::None)
+            }
+            Split::Real { fold } => {
+                let Some(real) = &data.real else {
+                    bail!("the real recordings were not given");
+                };
+                let (train_idx, test_idx) = real_fold(real, p.real_folds, fold)?;
+                // The real classes are imbalanced (cyl30 is half the episodes).
+                (
+                    real.subset(&train_idx),
+                    Some(real.subset(&test_idx)),
+                    p.real_stride,
+                    ClassWeight::Balanced,
+                )
+            }
+        };
+        let cfg = PipelineConfig {
+            features: u.features.set(),
+            window: u.window,
+            stride,
+            class_weight,
+            seed: self
+                .opts
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(u.repeat as u64 * 7919 + u.window as u64),
+            ..Default::default()
+        };
+        let trainer = zoo::trainer(u.model, p.budget)?;
+        let t0 = Instant::now();
+        let (rec, summary) = train(&train_ds, &cfg, trainer.as_ref())?;
+        let fit_seconds = t0.elapsed().as_secs_f64();
+        let bundle = Bundle {
+            recognizer: rec,
+            source: Source {
+                episode_col: None,
+                label_col: None,
+                settings: vec![("reproduce".into(), u.key())],
+            },
+            summary,
+        };
+        bundle.save(&self.cache.join("models").join(format!("{}.model", u.key())))?;
+        let rec = &bundle.recognizer;
+        let (test, generalization) = match &real_test {
+            None => (
+                episode_scores(rec, &data.test)?,
+                episode_scores(rec, &data.generalization)?,
+            ),
+            Some(t) => (episode_scores(rec, t)?, Vec::new()),
+        };
+        let out = UnitScores {
+            classes: rec.classes.clone(),
+            train_windows: bundle.summary.windows,
+            fit_seconds,
+            test,
+            generalization,
+        };
+        write_json(&self.scores_path(u), &out)
+    }
+}
+
+/// Per object, a contiguous block of `fraction` of its episodes in recording order, starting
+/// at part `part` of `parts` (wrapping): the paper's "picked without shuffling", retrained on
+/// different parts.
+pub fn fraction_part(ds: &Dataset, fraction: f64, part: usize, parts: usize) -> Vec<usize> {
+    let mut out = Vec::new();
+    for class in &ds.classes {
+        let idx: Vec<usize> = (0..ds.len())
+            .filter(|&i| ds.episodes[i].label == *class)
+            .collect();
+        let n = idx.len();
+        if n == 0 {
+            continue;
+        }
+        let take = ((fraction * n as f64).round() as usize).clamp(1, n);
+        let start = if take == n {
+            0
+        } else {
+            part * n / parts.max(1)
+        };
+        out.extend((0..take).map(|k| idx[(start + k) % n]));
+    }
+    out.sort_unstable();
+    out
+}
+
+/// Training and test episode indices of fold `fold` of the real recordings, by plan.
+pub fn real_fold(ds: &Dataset, folds: usize, fold: usize) -> Result<(Vec<usize>, Vec<usize>)> {
+    let groups = ds.groups("plan")?;
+    let f = group_folds(&groups, folds)?;
+    let test = f[fold].1.clone();
+    let train = (0..ds.len())
+        .filter(|j| test.binary_search(j).is_err())
+        .collect();
+    Ok((train, test))
+}
+
+/// Reads the OpenHand recordings with the columns of its README.
+pub fn read_openhand(path: &Path) -> Result<Dataset> {
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let opts = ReadOptions {
+        format: None,
+        columns: CsvColumns {
+            episode: Some("episode".into()),
+            label: Some("object".into()),
+            angles: s(&["actuator_pos_1", "actuator_pos_2"]),
+            torques: s(&["actuator_load_1", "actuator_load_2"]),
+            actions: s(&["action_1", "action_2"]),
+            signals: vec![],
+            groups: s(&["plan"]),
+            order: None,
+        },
+    };
+    read_dataset(path, &opts)
+        .with_context(|| format!("reading the real recordings {}", path.display()))
+}
+
+/// Writes JSON atomically (a temporary file, then a rename).
+pub fn write_json(path: &Path, v: &impl Serialize) -> Result<()> {
+    let bytes = serde_json::to_vec(v)?;
+    write_atomic(path, &bytes)
+}
+
+/// Writes bytes atomically (a temporary file beside `path`, then a rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    proprio_recognition::bundle::write_atomic(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
+}

@@ -1,0 +1,163 @@
+//! A miniature `reproduce`: every experiment runs on a tiny protocol, writes every table and
+//! figure, resumes from its cache, and gives the same numbers for the same seed.
+
+use std::path::Path;
+
+use proprio_data::io::write_parquet;
+use proprio_experiments::{reproduce, Experiment, ModelKind, Options, Protocol};
+
+fn tiny() -> Protocol {
+    let mut p = Protocol::quick();
+    p.name = "tiny".into();
+    p.train_episodes = 5;
+    p.test_episodes = 2;
+    p.generalization_episodes = 1;
+    p.repeats = 2;
+    p.fractions = vec![0.5, 1.0];
+    p.windows = vec![75, 100];
+    p.realtime_windows = vec![75];
+    p.table1_models = vec![ModelKind::Rf, ModelKind::Fcnn];
+    p.models = vec![ModelKind::Rf];
+    p.main_model = ModelKind::Rf;
+    p.real_models = vec![ModelKind::Rf];
+    p.real_folds = 2;
+    p.real_stride = 100;
+    p.budget.epochs = Some(2);
+    p
+}
+
+/// A few real episodes of every object from every plan, as a native Parquet file.
+fn real_subset(dir: &Path) -> Option<std::path::PathBuf> {
+    let src =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/openhand/train.csv.gz");
+    if !src.exists() {
+        eprintln!("skipping the real-hand part: {} not found", src.display());
+        return None;
+    }
+    let ds = proprio_experiments::run::read_openhand(&src).unwrap();
+    let mut seen = std::collections::BTreeMap::new();
+    let idx: Vec<usize> = (0..ds.len())
+        .filter(|&i| {
+            let e = &ds.episodes[i];
+            let k = (e.label.clone(), e.get("plan").unwrap_or("").to_string());
+            let n = seen.entry(k).or_insert(0);
+            *n += 1;
+            *n <= 1 && e.len() >= 100
+        })
+        .collect();
+    let path = dir.join("openhand.parquet");
+    write_parquet(&ds.subset(&idx), &path).unwrap();
+    Some(path)
+}
+
+fn opts(out: &Path, openhand: Option<std::path::PathBuf>) -> Options {
+    Options {
+        out: out.to_path_buf(),
+        protocol: tiny(),
+        seed: 3,
+        openhand,
+        progress: false,
+    }
+}
+
+#[test]
+fn every_experiment_reports_resumes_and_repeats() {
+    let dir = tempfile::tempdir().unwrap();
+    let real = real_subset(dir.path());
+    let a = dir.path().join("a");
+    let s = reproduce(opts(&a, real.clone()), &Experiment::ALL).unwrap();
+    assert_eq!(s.experiments.len(), 10);
+    let md = std::fs::read_to_string(a.join("report.md")).unwrap();
+    for e in Experiment::ALL {
+        assert!(
+            md.contains(&format!("## {}. {}", e.number(), e.title())),
+            "{e:?} missing"
+        );
+    }
+    assert!(
+        md.contains("Torques and angles (4)") && md.contains("(94.9, "),
+        "Table I with the paper's TCN/RF figures"
+    );
+    // Every figure the report names exists and is a PNG.
+    let mut figures = 0;
+    for e in &s.experiments {
+        for f in &e.figures {
+            let bytes = std::fs::read(a.join(&f.file)).unwrap();
+            assert_eq!(&bytes[..4], b"\x89PNG", "{}", f.file);
+            figures += 1;
+        }
+        if e.id != "real" || real.is_some() {
+            assert!(
+                !e.tables.is_empty() && !e.records.is_empty(),
+                "{} is empty",
+                e.id
+            );
+        }
+        for t in &e.tables {
+            for r in &t.rows {
+                assert_eq!(r.len(), t.header.len(), "{}: ragged row", t.caption);
+            }
+        }
+    }
+    assert!(figures >= 8, "{figures} figures");
+    // Success rates are rates.
+    for e in &s.experiments {
+        for r in &e.records {
+            assert!(r.value.is_nan() || (0.0..=1.0).contains(&r.value), "{r:?}");
+        }
+    }
+    // results.csv: one header and one line per record.
+    let csv = std::fs::read_to_string(a.join("results.csv")).unwrap();
+    let n: usize = s.experiments.iter().map(|e| e.records.len()).sum();
+    assert_eq!(csv.lines().count(), n + 1);
+    assert!(csv.starts_with("experiment,dataset,model,features,window,metric,x,value,std,paper"));
+
+    // Rerun in place: every unit comes from the cache, the numbers are the same.
+    let models = std::fs::read_dir(a.join("cache"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+        .join("models");
+    let before: Vec<_> = std::fs::read_dir(&models)
+        .unwrap()
+        .map(|e| e.unwrap().metadata().unwrap().modified().unwrap())
+        .collect();
+    let again = reproduce(opts(&a, real.clone()), &Experiment::ALL).unwrap();
+    let after: Vec<_> = std::fs::read_dir(&models)
+        .unwrap()
+        .map(|e| e.unwrap().metadata().unwrap().modified().unwrap())
+        .collect();
+    assert_eq!(before, after, "a rerun refitted cached models");
+    let records = |s: &proprio_experiments::Summary| -> Vec<String> {
+        s.experiments
+            .iter()
+            .flat_map(|e| e.records.iter().map(|r| format!("{r:?}")))
+            .collect()
+    };
+    assert_eq!(records(&s), records(&again));
+
+    // A fresh run with the same seed in another folder gives the same numbers.
+    let b = dir.path().join("b");
+    let fresh = reproduce(opts(&b, real), &[Experiment::Table1, Experiment::Table2]).unwrap();
+    let pick = |s: &proprio_experiments::Summary, id: &str| -> Vec<String> {
+        s.experiments
+            .iter()
+            .filter(|e| e.id == id)
+            .flat_map(|e| e.records.iter().map(|r| format!("{r:?}")))
+            .collect()
+    };
+    assert_eq!(pick(&s, "table1"), pick(&fresh, "table1"));
+    assert_eq!(pick(&s, "table2"), pick(&fresh, "table2"));
+}
+
+#[test]
+fn unknown_experiments_are_named_in_the_error() {
+    let e = Experiment::parse_list("table1,tabel2").unwrap_err();
+    assert!(e.contains("tabel2") && e.contains("snapshots"), "{e}");
+    assert_eq!(
+        Experiment::parse_list("1,real").unwrap(),
+        vec![Experiment::Table1, Experiment::Real]
+    );
+}
