@@ -45,6 +45,8 @@ fn data(n: usize) -> Windows {
 struct Row {
     train_wps: f64,
     latency_ms: f64,
+    /// Fastest single run: close to the latency on an idle machine when the median is not.
+    latency_min_ms: f64,
 }
 
 fn bench(network: Network, windows: &Windows, epochs: usize, reps: usize) -> Row {
@@ -77,7 +79,7 @@ fn bench(network: Network, windows: &Windows, epochs: usize, reps: usize) -> Row
         .num_threads(1)
         .build()
         .unwrap();
-    let latency_ms = pool.install(|| {
+    let (latency_ms, latency_min_ms) = pool.install(|| {
         for _ in 0..10 {
             std::hint::black_box(model.predict_proba(&one));
         }
@@ -89,11 +91,12 @@ fn bench(network: Network, windows: &Windows, epochs: usize, reps: usize) -> Row
             })
             .collect();
         t.sort_by(f64::total_cmp);
-        t[t.len() / 2]
+        (t[t.len() / 2], t[0])
     });
     Row {
         train_wps,
         latency_ms,
+        latency_min_ms,
     }
 }
 
@@ -184,4 +187,12 @@ fn main() {
         );
     }
     println!("(ratios > 1: burn faster)");
+    for (net, r) in &rows {
+        println!(
+            "{} latency: median {:.3} ms, fastest of {reps} {:.3} ms",
+            net.kind(),
+            r.latency_ms,
+            r.latency_min_ms
+        );
+    }
 }

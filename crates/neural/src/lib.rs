@@ -21,7 +21,7 @@ mod params;
 mod train;
 
 pub use model::NeuralClassifier;
-pub use params::{Device, L1Scope, Network, NeuralParams, NeuralValidParams};
+pub use params::{Device, L1Scope, Network, NeuralParams, NeuralValidParams, WeightInit};
 pub use train::{EpochStats, TrainReport};
 
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
@@ -65,6 +65,7 @@ impl NeuralValidParams {
         let dev = p.device.burn()?.autodiff();
         let mut init = Init {
             rng: train::rng(data.seed, train::STREAM_INIT),
+            hidden: p.hidden_init,
         };
         let (weights, report) = match p.network {
             Network::Fcnn => train::fit(Fcnn::new(&arch, &mut init, &dev), p, data, &dev)?,

@@ -11,7 +11,7 @@ use rand::{Rng, RngCore};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::params::{L1Scope, Network};
+use crate::params::{L1Scope, Network, WeightInit};
 
 /// Everything needed to rebuild a network before loading its weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -26,12 +26,41 @@ pub(crate) struct Arch {
     pub kernel_size: usize,
 }
 
-/// Seeded Glorot-uniform initialiser (Keras' default for kernels); biases start at zero.
+/// Seeded initialiser: Glorot-uniform (Keras' default for kernels) or He-normal (keras-tcn's
+/// default for its convolutions) for the hidden layers' kernels as `hidden` says, Glorot-uniform
+/// for the softmax layer; biases start at zero.
 pub(crate) struct Init {
     pub rng: ChaCha8Rng,
+    pub hidden: WeightInit,
 }
 
 impl Init {
+    /// Keras' `he_normal`: a normal of deviation `sqrt(2 / fan_in)` truncated at two
+    /// deviations (the deviation corrected for the truncation, as Keras does).
+    fn he_normal(&mut self, n: usize, fan_in: usize) -> Vec<f32> {
+        let sd = (2.0 / fan_in as f64).sqrt() / 0.879_625_661_034_239_8;
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            // Box-Muller, both values; rejection outside ±2.
+            let u1 = 1.0 - self.rng.random::<f64>();
+            let u2 = self.rng.random::<f64>();
+            let r = (-2.0 * u1.ln()).sqrt();
+            let a = std::f64::consts::TAU * u2;
+            for z in [r * a.cos(), r * a.sin()] {
+                if z.abs() <= 2.0 && out.len() < n {
+                    out.push((z * sd) as f32);
+                }
+            }
+        }
+        out
+    }
+    /// A hidden layer's kernel, initialised as `self.hidden` says.
+    fn kernel(&mut self, n: usize, fan_in: usize, fan_out: usize) -> Vec<f32> {
+        match self.hidden {
+            WeightInit::GlorotUniform => self.glorot(n, fan_in, fan_out),
+            WeightInit::HeNormal => self.he_normal(n, fan_in),
+        }
+    }
     fn uniform(&mut self, n: usize, limit: f64) -> Vec<f32> {
         (0..n)
             .map(|_| (self.rng.random::<f64>() * 2.0 - 1.0) as f32 * limit as f32)
@@ -101,9 +130,17 @@ pub(crate) struct Dense {
 }
 
 impl Dense {
+    /// The softmax layer (always Glorot-uniform).
     fn new(n_in: usize, n_out: usize, init: &mut Init, dev: &Device) -> Self {
         Dense {
             w: param(init.glorot(n_in * n_out, n_in, n_out), [n_in, n_out], dev),
+            b: param(vec![0.0; n_out], [n_out], dev),
+        }
+    }
+    /// A hidden layer (initialised as `init.hidden` says).
+    fn hidden(n_in: usize, n_out: usize, init: &mut Init, dev: &Device) -> Self {
+        Dense {
+            w: param(init.kernel(n_in * n_out, n_in, n_out), [n_in, n_out], dev),
             b: param(vec![0.0; n_out], [n_out], dev),
         }
     }
@@ -135,7 +172,7 @@ impl Fcnn {
         let mut n_in = arch.w * arch.c;
         let mut hidden = Vec::new();
         for &n in &arch.layers {
-            hidden.push(Dense::new(n_in, n, init, dev));
+            hidden.push(Dense::hidden(n_in, n, init, dev));
             n_in = n;
         }
         let head = Dense::new(n_in, arch.n_classes, init, dev);
@@ -299,7 +336,7 @@ impl CausalConv {
     fn new(n_in: usize, n_out: usize, k: usize, d: usize, init: &mut Init, dev: &Device) -> Self {
         CausalConv {
             w: param(
-                init.glorot(n_out * n_in * k, n_in * k, n_out * k),
+                init.kernel(n_out * n_in * k, n_in * k, n_out * k),
                 [n_out, n_in, k],
                 dev,
             ),
@@ -372,11 +409,37 @@ impl Tcn {
     }
 }
 
-impl Net for Tcn {
-    fn forward(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<2> {
-        let h = self.features(x, drop);
+impl Tcn {
+    /// Steps the last output depends on: `1 + Σ (k − 1)·d` over every causal convolution
+    /// (two per block; the 1×1 shortcuts add none).
+    pub fn receptive_field(&self) -> usize {
+        1 + self
+            .blocks
+            .iter()
+            .map(|b| {
+                (b.conv1.kernel - 1) * b.conv1.dilation + (b.conv2.kernel - 1) * b.conv2.dilation
+            })
+            .sum::<usize>()
+    }
+
+    /// Logits from the features of the last step, `[b, m]`.
+    fn head_of_last(&self, h: Tensor<3>) -> Tensor<2> {
         let [b, f, t] = h.dims();
         self.head.forward(h.narrow(2, t - 1, 1).reshape([b, f]))
+    }
+}
+
+impl Net for Tcn {
+    /// Only the last step is classified, so only the last `receptive_field()` steps are run:
+    /// every value the last step depends on lies inside them (no padding reaches it), the
+    /// dropout masks are per channel whatever the length, so the logits and the gradients
+    /// are those of the whole window, at `receptive_field / w` of the work (29 of 100 steps
+    /// with the paper's TCN).
+    fn forward(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<2> {
+        let [_, t, _] = x.dims();
+        let rf = self.receptive_field();
+        let x = if t > rf { x.narrow(1, t - rf, rf) } else { x };
+        self.head_of_last(self.features(x, drop))
     }
     fn l1(&self, scope: L1Scope) -> Tensor<1> {
         let mut s = self.head.l1();
@@ -489,6 +552,7 @@ impl AnyNet {
         use rand::SeedableRng;
         let mut init = Init {
             rng: ChaCha8Rng::seed_from_u64(0),
+            hidden: WeightInit::GlorotUniform,
         };
         Ok(match AnyNet::new(arch, &mut init, dev) {
             AnyNet::Fcnn(m) => AnyNet::Fcnn(import_weights(m, weights, dev)?.no_grad()),
@@ -514,8 +578,78 @@ mod tests {
     fn rand_vec(n: usize, seed: u64) -> Vec<f32> {
         let mut init = Init {
             rng: ChaCha8Rng::seed_from_u64(seed),
+            hidden: WeightInit::GlorotUniform,
         };
         init.uniform(n, 1.0)
+    }
+
+    /// The TCN run on its receptive field only gives the logits of the whole window (and
+    /// its receptive field is exact: one more step would not change them, one fewer would).
+    #[test]
+    fn tcn_on_its_receptive_field_equals_the_whole_window() {
+        let dev = Device::flex();
+        let arch = Arch {
+            network: Network::Tcn,
+            w: 40,
+            c: 3,
+            n_classes: 4,
+            layers: vec![8, 8, 6],
+            dilations: vec![1, 2, 4],
+            kernel_size: 3,
+        };
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(9),
+            hidden: WeightInit::GlorotUniform,
+        };
+        let tcn = Tcn::new(&arch, &mut init, &dev);
+        assert_eq!(tcn.receptive_field(), 29);
+        let x = Tensor::<3>::from_data(TensorData::new(rand_vec(5 * 40 * 3, 4), [5, 40, 3]), &dev);
+        let vec = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().unwrap();
+        let full = vec(tcn.head_of_last(tcn.features(x.clone(), None)));
+        let cropped = vec(tcn.forward(x.clone(), None));
+        let max_diff = full
+            .iter()
+            .zip(&cropped)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(max_diff <= 1e-5, "{max_diff}");
+        // Steps before the receptive field do not matter; the first step of it does.
+        let perturb = |step: usize| {
+            let mut v = rand_vec(5 * 40 * 3, 4);
+            for b in 0..5 {
+                v[(b * 40 + step) * 3] += 10.0;
+            }
+            let x = Tensor::<3>::from_data(TensorData::new(v, [5, 40, 3]), &dev);
+            vec(tcn.head_of_last(tcn.features(x, None)))
+        };
+        assert_eq!(perturb(40 - 29 - 1), full);
+        assert_ne!(perturb(40 - 29), full);
+    }
+
+    /// He-normal kernels: zero mean, deviation `sqrt(2 / fan_in)`, nothing beyond the
+    /// truncation at two (uncorrected) deviations.
+    #[test]
+    fn he_normal_has_the_keras_moments() {
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(5),
+            hidden: WeightInit::HeNormal,
+        };
+        let fan_in = 50;
+        let v = init.kernel(200_000, fan_in, 7);
+        let n = v.len() as f64;
+        let mean = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let sd = (v.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let target = (2.0 / fan_in as f64).sqrt();
+        assert!(mean.abs() < 1e-3, "mean {mean}");
+        assert!((sd / target - 1.0).abs() < 0.01, "sd {sd} vs {target}");
+        let bound = 2.0 * target / 0.879_625_661_034_239_8;
+        assert!(v.iter().all(|&x| (x as f64).abs() <= bound + 1e-6));
+        let mut glorot = Init {
+            rng: ChaCha8Rng::seed_from_u64(5),
+            hidden: WeightInit::GlorotUniform,
+        };
+        let limit = (6.0f64 / 57.0).sqrt() as f32;
+        assert!(glorot.kernel(1000, 50, 7).iter().all(|x| x.abs() <= limit));
     }
 
     /// Gradients through a convolution with asymmetric (causal) padding equal those through

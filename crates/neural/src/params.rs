@@ -150,6 +150,30 @@ impl FromStr for L1Scope {
     }
 }
 
+/// Initialiser of the hidden layers' kernels (FC-NN Dense layers, TCN convolutions; the
+/// LSTM keeps Keras' LSTM initialisers and the softmax layer is always Glorot-uniform).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum WeightInit {
+    /// `U(±sqrt(6 / (fan_in + fan_out)))`, Keras' default for Dense and Conv1D.
+    GlorotUniform,
+    /// Normal of deviation `sqrt(2 / fan_in)` truncated at 2σ (Keras' `he_normal`), the
+    /// default of keras-tcn's convolutions.
+    HeNormal,
+}
+
+impl FromStr for WeightInit {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().replace('-', "_").as_str() {
+            "glorot" | "glorot_uniform" => Ok(WeightInit::GlorotUniform),
+            "he" | "he_normal" => Ok(WeightInit::HeNormal),
+            _ => Err(ModelError::InvalidParams(format!(
+                "init: unknown `{s}` (expected glorot_uniform or he_normal)"
+            ))),
+        }
+    }
+}
+
 /// Hyper-parameters of a neural classifier; [`NeuralParams::new`] gives the paper's values for
 /// the network, each builder method overrides one. [`NeuralParams::check`] validates them.
 #[derive(Debug, Clone, PartialEq)]
@@ -173,8 +197,13 @@ pub struct NeuralParams {
     /// L1 penalty factor `λ`.
     pub l1: f64,
     pub l1_scope: L1Scope,
+    /// Initialiser of the hidden layers' kernels.
+    pub hidden_init: WeightInit,
     /// Fraction of the episodes held out for validation (whole episodes, per class).
     pub val_fraction: f64,
+    /// No validation split (train on everything, monitor the training loss) when some class
+    /// would get fewer validation episodes than this.
+    pub min_val_episodes: usize,
     /// Units (FC-NN, LSTM) or filters (TCN) of each hidden layer / residual block.
     pub layers: Vec<usize>,
     /// TCN: dilation of each residual block.
@@ -191,7 +220,8 @@ pub struct NeuralParams {
 impl NeuralParams {
     /// The paper's hyper-parameters for `network` (§IV-B), with this crate's training defaults
     /// (see README): 100 epochs at most, batch 32, early-stopping patience 15, learning rate
-    /// halved after 5 epochs without progress, 20 % of the episodes for validation.
+    /// halved after 5 epochs without progress, 20 % of the episodes for validation when that
+    /// gives every class at least 5 validation episodes (otherwise none).
     pub fn new(network: Network) -> Self {
         let (layers, dropout, l1, l1_scope, lr_start) = match network {
             Network::Fcnn => (vec![128, 64], 0.1, 1e-4, L1Scope::All, 1e-3),
@@ -210,7 +240,9 @@ impl NeuralParams {
             dropout,
             l1,
             l1_scope,
+            hidden_init: WeightInit::GlorotUniform,
             val_fraction: 0.2,
+            min_val_episodes: 5,
             layers,
             dilations: if network == Network::Tcn {
                 vec![1, 2, 4]
@@ -258,6 +290,16 @@ impl NeuralParams {
     }
     pub fn l1_scope(mut self, scope: L1Scope) -> Self {
         self.l1_scope = scope;
+        self
+    }
+    /// Smallest number of validation episodes per class for which a validation split is
+    /// made (0 or 1: always split).
+    pub fn min_val_episodes(mut self, n: usize) -> Self {
+        self.min_val_episodes = n;
+        self
+    }
+    pub fn hidden_init(mut self, init: WeightInit) -> Self {
+        self.hidden_init = init;
         self
     }
     pub fn val_fraction(mut self, fraction: f64) -> Self {

@@ -39,6 +39,9 @@ pub struct EpochStats {
     /// NaN without a validation set.
     pub val_loss: f64,
     pub val_acc: f64,
+    /// The loss early stopping and the schedule watched: `val_loss`, or without a validation
+    /// split the training set's loss in inference mode after the epoch.
+    pub monitored: f64,
     pub lr: f64,
     pub seconds: f64,
 }
@@ -55,11 +58,15 @@ pub struct TrainReport {
 
 /// Splits window indices into (train, validation) by whole episodes: per class, a
 /// `fraction` of its episodes (at least one when the class has two or more, none when it has
-/// one) go to validation.
+/// one) go to validation. No split (everything trains) when some class with two or more
+/// episodes would hold fewer than `min_per_class` validation episodes: on such small data
+/// the validation loss is too noisy to steer early stopping and the learning rate, and the
+/// held-out episodes are missed more in training.
 pub(crate) fn split_episodes(
     windows: &Windows,
     n_classes: usize,
     fraction: f64,
+    min_per_class: usize,
     seed: u64,
 ) -> (Vec<usize>, Vec<usize>) {
     let all: Vec<usize> = (0..windows.len()).collect();
@@ -75,6 +82,13 @@ pub(crate) fn split_episodes(
             per_class[l].push(ep);
         }
     }
+    let n_val = |n: usize| ((n as f64 * fraction).round() as usize).clamp(1, n - 1);
+    if per_class
+        .iter()
+        .any(|eps| eps.len() >= 2 && n_val(eps.len()) < min_per_class)
+    {
+        return (all, Vec::new());
+    }
     let mut r = rng(seed, STREAM_SPLIT);
     let mut val_eps = std::collections::HashSet::new();
     for eps in &mut per_class {
@@ -83,7 +97,7 @@ pub(crate) fn split_episodes(
         }
         eps.sort_unstable();
         eps.shuffle(&mut r);
-        let k = ((eps.len() as f64 * fraction).round() as usize).clamp(1, eps.len() - 1);
+        let k = n_val(eps.len());
         for &e in &eps[..k] {
             val_eps.insert(e);
         }
@@ -203,8 +217,13 @@ pub(crate) fn fit<M: Net>(
     data: &TrainingSet<'_>,
     dev: &Device,
 ) -> Result<(Vec<Vec<f32>>, TrainReport), ModelError> {
-    let (train_idx, val_idx) =
-        split_episodes(data.windows, data.n_classes, p.val_fraction, data.seed);
+    let (train_idx, val_idx) = split_episodes(
+        data.windows,
+        data.n_classes,
+        p.val_fraction,
+        p.min_val_episodes,
+        data.seed,
+    );
     if train_idx.is_empty() {
         return Err(ModelError::Data(
             "no training windows left after the validation split".into(),
@@ -277,8 +296,12 @@ pub(crate) fn fit<M: Net>(
             let valid = model.valid();
             evaluate(&valid, data, &val_idx, p.batch_size, &eval_dev)
         };
+        // Without a validation split, the monitor is the whole training set's loss in
+        // inference mode after the epoch, not the running mean of the batch losses under
+        // dropout (which moves with the masks and with the weights changing mid-epoch).
         let monitored = if val_idx.is_empty() {
-            train_loss
+            let valid = model.valid();
+            evaluate(&valid, data, &train_idx, p.batch_size, &eval_dev).0
         } else {
             val_loss
         };
@@ -288,6 +311,7 @@ pub(crate) fn fit<M: Net>(
             train_acc,
             val_loss,
             val_acc,
+            monitored,
             lr,
             seconds: t0.elapsed().as_secs_f64(),
         };

@@ -1,13 +1,18 @@
 //! Acceptance on UEA BasicMotions (window 100 = the whole series, 6 channels, 4 classes,
-//! 40 train / 40 test) with each network's default hyper-parameters. Ignored by default
-//! (minutes on 2 cores):
+//! 40 train / 40 test, channels standardised with the training statistics) with each
+//! network's default hyper-parameters, asserting the targets: TCN ≥ 0.95, LSTM ≥ 0.90,
+//! FC-NN ≥ 0.90 test accuracy. Ignored by default (about 1–2 min in release on 2 idle cores,
+//! most of it the TCN):
 //!
 //! `cargo test --release -p proprio-neural --test basic_motions -- --ignored --nocapture`
 //!
-//! Targets: TCN ≥ 0.95, LSTM ≥ 0.90, FC-NN ≥ 0.90 test accuracy. `PROPRIO_BM_NETS=tcn,lstm`
-//! restricts the networks, `PROPRIO_BM_SEED` sets the seed; `PROPRIO_BM_EPOCHS`,
-//! `PROPRIO_BM_BATCH`, `PROPRIO_BM_PATIENCE`, `PROPRIO_BM_VAL` override the defaults and `PROPRIO_BM_LOG=DIR`
-//! writes each fit's CSV log there.
+//! With the defaults the LSTM passes and the FC-NN and TCN do not (see the crate README,
+//! "BasicMotions"). It prints each network's accuracy, best epoch and test confusion matrix.
+//! `PROPRIO_BM_NETS=tcn,lstm` restricts the networks, `PROPRIO_BM_SEED` sets the seed (0);
+//! `PROPRIO_BM_EPOCHS`, `PROPRIO_BM_BATCH`, `PROPRIO_BM_PATIENCE`, `PROPRIO_BM_VAL`,
+//! `PROPRIO_BM_LR` (start rate), `PROPRIO_BM_L1`, `PROPRIO_BM_L1_SCOPE` (`all|head`),
+//! `PROPRIO_BM_DROPOUT` and `PROPRIO_BM_INIT` (`glorot_uniform|he_normal`) override the
+//! defaults, and `PROPRIO_BM_LOG=DIR` writes each fit's CSV log there.
 
 use std::path::{Path, PathBuf};
 
@@ -131,12 +136,36 @@ fn basic_motions_defaults_reach_the_targets() {
         {
             p = p.val_fraction(v);
         }
+        let envf = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<f64>().ok());
+        if let Some(lr) = envf("PROPRIO_BM_LR") {
+            let end = p.lr_end.min(lr);
+            p = p.learning_rate(lr, end);
+        }
+        if let Some(l1) = envf("PROPRIO_BM_L1") {
+            p = p.l1(l1);
+        }
+        if let Some(d) = envf("PROPRIO_BM_DROPOUT") {
+            p = p.dropout(d);
+        }
+        if let Ok(scope) = std::env::var("PROPRIO_BM_L1_SCOPE") {
+            p = p.l1_scope(scope.parse().unwrap());
+        }
+        if let Ok(init) = std::env::var("PROPRIO_BM_INIT") {
+            p = p.hidden_init(init.parse().unwrap());
+        }
         if let Ok(dir) = std::env::var("PROPRIO_BM_LOG") {
             p = p.log(Some(PathBuf::from(dir).join(format!("{net}.csv"))));
         }
         let model = p.check().unwrap().fit_neural(&data).unwrap();
         let acc = model.score(&test);
         let (best, run) = model.best_epoch();
+        // Confusion matrix, rows true class, columns predicted.
+        let mut confusion = vec![[0usize; 4]; 4];
+        for (row, &l) in model.predict_proba(&test).chunks(4).zip(&test.labels) {
+            let k = (0..4).fold(0, |b, k| if row[k] > row[b] { k } else { b });
+            confusion[l][k] += 1;
+        }
+        println!("  confusion ({}): {confusion:?}", classes.join(", "));
         println!(
             "BasicMotions {net}: test accuracy {acc:.3} (target {target}), best epoch {best}/{run}, {:.1?}",
             t0.elapsed()

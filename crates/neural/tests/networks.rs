@@ -5,7 +5,7 @@ use std::str::FromStr;
 
 use proprio_data::Windows;
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
-use proprio_neural::{decode, Device, Network, NeuralClassifier, NeuralParams};
+use proprio_neural::{decode, Device, Network, NeuralClassifier, NeuralParams, WeightInit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -210,6 +210,7 @@ fn class_weights_and_log_are_used() {
     };
     let p = small(Network::Fcnn)
         .epochs(4)
+        .min_val_episodes(1)
         .log(Some(log.clone()))
         .check()
         .unwrap();
@@ -235,6 +236,29 @@ fn class_weights_and_log_are_used() {
     let r = plain.report();
     assert_eq!(r.train_windows + r.val_windows, train.len());
     assert!(r.val_windows > 0);
+}
+
+/// 20 % of 10 episodes per class is 2 validation episodes, fewer than the default minimum of
+/// 5: everything trains and the training loss is monitored. 25 per class give 5: a split.
+#[test]
+fn small_data_sets_train_without_validation() {
+    let fit_small = |n_per_class: usize| {
+        let train = task(n_per_class, 13);
+        let data = TrainingSet {
+            windows: &train,
+            n_classes: M,
+            class_weight: None,
+            seed: 2,
+        };
+        let p = small(Network::Fcnn).epochs(2).check().unwrap();
+        let r = p.fit_neural(&data).unwrap().report().clone();
+        (train.len(), r)
+    };
+    let (n, r) = fit_small(10);
+    assert_eq!((r.train_windows, r.val_windows), (n, 0));
+    assert!(r.history.iter().all(|e| e.val_loss.is_nan()));
+    let (n, r) = fit_small(25);
+    assert_eq!((r.train_windows, r.val_windows), (n - 3 * 5, 3 * 5));
 }
 
 #[test]
@@ -263,6 +287,14 @@ fn defaults_are_the_papers() {
         (vec![256, 256, 128], vec![1, 2, 4], 3, 0.1, 1e-3, 1e-4, 1e-6)
     );
     for n in Network::ALL {
+        assert_eq!(NeuralParams::new(n).hidden_init, WeightInit::GlorotUniform);
+        assert_eq!(
+            (
+                NeuralParams::new(n).val_fraction,
+                NeuralParams::new(n).min_val_episodes
+            ),
+            (0.2, 5)
+        );
         assert!(NeuralParams::new(n).check().is_ok());
         assert_eq!(Network::from_str(n.kind()).unwrap(), n);
         assert_eq!(NeuralParams::new(n).check().unwrap().kind(), n.kind());
@@ -288,6 +320,15 @@ fn bad_parameters_are_named() {
     named(t().dilations(vec![1, 2]), "dilations");
     named(t().kernel_size(0), "kernel_size");
     assert!(Network::from_str("cnn").is_err());
+    assert_eq!(
+        WeightInit::from_str("he_normal").unwrap(),
+        WeightInit::HeNormal
+    );
+    assert_eq!(
+        WeightInit::from_str("Glorot-Uniform").unwrap(),
+        WeightInit::GlorotUniform
+    );
+    assert!(WeightInit::from_str("orthogonal").is_err());
     assert_eq!(Network::from_str("TCN").unwrap(), Network::Tcn);
     assert_eq!(Device::from_str("cpu").unwrap(), Device::Cpu);
     assert!(Device::from_str("gpu").is_err());
