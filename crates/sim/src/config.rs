@@ -18,6 +18,7 @@ pub struct SimSection {
     pub length_unit: f64,
     pub solver_iterations: usize,
     pub contact_frequency: f64,
+    pub friction_in_bias_pass: bool,
     pub gravity: f64,
 }
 
@@ -48,6 +49,7 @@ pub struct FingerSection {
     pub spring_stiffness_distal: f64,
     pub spring_preload: f64,
     pub joint_damping: f64,
+    pub joint_friction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,6 +88,10 @@ pub struct GraspSection {
     pub retighten_time: f64,
     pub retighten_max: f64,
     pub settle_time: f64,
+    pub still_window: f64,
+    pub still_distance: f64,
+    pub still_radius: f64,
+    pub settle_max: f64,
     pub max_attempts: usize,
     pub start_x: f64,
     pub start_y: f64,

@@ -165,17 +165,57 @@ pub fn grasp(hand: &mut Hand) -> bool {
         hand.run(tick);
         t += dt_tick;
     }
-    hand.run((cfg.grasp.settle_time / cfg.sim.dt).round() as usize);
     if debug {
         eprintln!(
-            "settled touch=[{},{}] pose={:?} tip={:.3}",
+            "retightened goals [{:.3},{:.3}] (+[{:.3},{:.3}]) tau=[{:.3},{:.3}]",
+            hand.actuators[0].goal,
+            hand.actuators[1].goal,
+            hand.actuators[0].goal - start[0],
+            hand.actuators[1].goal - start[1],
+            hand.actuators[0].torque,
+            hand.actuators[1].torque
+        );
+    }
+    // Settle: at least `settle_time`, then until the object is still (the real set-up confirms
+    // the grasp with a camera before recording), at most `settle_max`.
+    hand.run((cfg.grasp.settle_time / cfg.sim.dt).round() as usize);
+    let window = ((cfg.grasp.still_window / cfg.sim.dt).round() as usize).max(1);
+    let mut settled = cfg.grasp.settle_time;
+    let mut still = false;
+    while !still {
+        let Some(p0) = hand.object_pose() else {
+            return false;
+        };
+        hand.run(window);
+        settled += window as f64 * cfg.sim.dt;
+        let p1 = hand.object_pose().unwrap_or([f64::NAN; 3]);
+        still = object_moved(p0, p1, &cfg) <= cfg.grasp.still_distance;
+        if !still && settled >= cfg.grasp.settle_max - 1e-9 {
+            break;
+        }
+    }
+    if debug {
+        eprintln!(
+            "settled after {settled:.2} s still={still} touch=[{},{}] pose={:?} tip={:.3}",
             hand.object_touches(0),
             hand.object_touches(1),
             hand.object_pose(),
             hand.lowest_tip()
         );
     }
-    hand.object_touches(0) && hand.object_touches(1) && !dropped_below(hand)
+    still && hand.object_touches(0) && hand.object_touches(1) && !dropped_below(hand)
+}
+
+/// How far the object moved between two poses: the larger of its translation and the arc its
+/// rotation sweeps at `grasp.still_radius`.
+fn object_moved(p0: [f64; 3], p1: [f64; 3], cfg: &SimConfig) -> f64 {
+    let d = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+    let a = (p1[2] - p0[2]).abs() * cfg.grasp.still_radius;
+    if d.is_nan() || a.is_nan() {
+        f64::INFINITY
+    } else {
+        d.max(a)
+    }
 }
 
 fn dropped_below(hand: &Hand) -> bool {

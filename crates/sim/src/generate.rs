@@ -1,5 +1,7 @@
 //! Many episodes, in parallel (rayon) and deterministic: episode `i` is seeded from
-//! `seed + i`, so the same seed gives the identical dataset whatever the thread count.
+//! `splitmix(seed) + i`, so the same seed gives the identical dataset whatever the thread count,
+//! and two seeds give unrelated episodes (a test set simulated with another seed shares no
+//! episode with the training set).
 
 use proprio_data::{Channel, Dataset, Episode, Role};
 use rand::SeedableRng;
@@ -137,7 +139,7 @@ pub fn simulate(
     let done: Vec<Done> = jobs
         .par_iter()
         .map(|job| {
-            let base = opts.seed.wrapping_add(job.index);
+            let base = mix(opts.seed).wrapping_add(job.index);
             let mut reruns = 0;
             let mut failed = 0;
             loop {

@@ -11,8 +11,9 @@
 //! stretch `e = r_s·θ − r₁·(q₁ − q₁⁰) − r₂·(q₂ − q₂⁰) − slack`, tension `T = max(0, k·e + c·ė)`
 //! for `e > 0` (unilateral, stiff, damped), joint torques `τ₁ = r₁·T`, `τ₂ = r₂·T` (applied as
 //! equal and opposite torques on the two bodies of each joint), and the spool load `r_s·T`.
-//! Joint springs are rapier joint motors (force-based, target = open stop − preload), so the
-//! spring and damping are integrated implicitly; the joint limits are the finger's stops.
+//! Joint springs (rest angle = open stop − preload) and viscous damping are applied as explicit
+//! torques each step, like the tendon; each joint's Coulomb friction is a rapier joint motor
+//! (velocity 0, torque capped at the friction torque); the joint limits are the finger's stops.
 //! The object's shape reaches the actuators only through contacts, the links and the tendons.
 
 use rapier2d::prelude::*;
@@ -173,30 +174,37 @@ fn build_finger(
             [-hi as f32, -lo as f32]
         }
     };
-    let j_prox = RevoluteJointBuilder::new()
-        .local_anchor1(v(x0, 0.0))
-        .local_anchor2(v(0.0, 0.0))
-        .contacts_enabled(false)
-        .limits(limits(f.rest_angle_proximal, f.max_angle_proximal))
-        .motor_model(MotorModel::ForceBased)
-        .motor_position(
-            (side * (f.rest_angle_proximal - f.spring_preload)) as f32,
-            f.spring_stiffness_proximal as f32,
-            f.joint_damping as f32,
-        );
-    world.insert_impulse_joint(palm, prox, j_prox);
-    let j_dist = RevoluteJointBuilder::new()
-        .local_anchor1(v(0.0, -f.proximal_length))
-        .local_anchor2(v(0.0, 0.0))
-        .contacts_enabled(false)
-        .limits(limits(f.rest_angle_distal, f.max_angle_distal))
-        .motor_model(MotorModel::ForceBased)
-        .motor_position(
-            (side * (f.rest_angle_distal - f.spring_preload)) as f32,
-            f.spring_stiffness_distal as f32,
-            f.joint_damping as f32,
-        );
-    world.insert_impulse_joint(prox, dist, j_dist);
+    // The joints' Coulomb friction (pins and tendon routing): a velocity motor towards 0, solved
+    // implicitly, whose torque is capped at the friction torque. The springs and the viscous
+    // damping are applied explicitly in [`Hand::step`].
+    let joint = |a1: Vector, lo: f64, hi: f64| {
+        let j = RevoluteJointBuilder::new()
+            .local_anchor1(a1)
+            .local_anchor2(v(0.0, 0.0))
+            .contacts_enabled(false)
+            .limits(limits(lo, hi));
+        if f.joint_friction > 0.0 {
+            j.motor_model(MotorModel::ForceBased)
+                .motor_velocity(0.0, FRICTION_GAIN)
+                .motor_max_force(f.joint_friction as f32)
+        } else {
+            j
+        }
+    };
+    world.insert_impulse_joint(
+        palm,
+        prox,
+        joint(v(x0, 0.0), f.rest_angle_proximal, f.max_angle_proximal),
+    );
+    world.insert_impulse_joint(
+        prox,
+        dist,
+        joint(
+            v(0.0, -f.proximal_length),
+            f.rest_angle_distal,
+            f.max_angle_distal,
+        ),
+    );
     Finger {
         proximal: prox,
         distal: dist,
@@ -204,6 +212,10 @@ fn build_finger(
         side,
     }
 }
+
+/// Damping gain (N·m·s/rad) of the friction motor: large, so that below the friction torque the
+/// joint sticks; the cap makes it Coulomb friction.
+const FRICTION_GAIN: f32 = 1.0e3;
 
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
@@ -222,6 +234,7 @@ impl Hand {
             ip.num_solver_iterations = cfg.sim.solver_iterations.max(1);
             ip.contact_softness.natural_frequency = cfg.sim.contact_frequency as f32;
             ip.static_contact_softness.natural_frequency = 2.0 * cfg.sim.contact_frequency as f32;
+            ip.friction_in_bias_pass = cfg.sim.friction_in_bias_pass;
         }
         let h = &cfg.hand;
         let (palm, _) = world.insert(
@@ -264,8 +277,11 @@ impl Hand {
 
     /// Tendon stretch (m) and its rate of finger `i` for the current state.
     pub fn tendon_stretch(&self, i: usize) -> (f64, f64) {
+        self.stretch_of(i, &self.finger_state(i))
+    }
+
+    fn stretch_of(&self, i: usize, st: &FingerState) -> (f64, f64) {
         let t = &self.cfg.tendon;
-        let st = self.finger_state(i);
         let a = &self.actuators[i];
         let e = t.spool_radius * a.theta
             - t.pulley_radius_proximal * (st.q[0] - self.q_open[0])
@@ -282,23 +298,39 @@ impl Hand {
     pub fn step(&mut self) {
         let dt = self.cfg.sim.dt;
         let (k, c) = (self.cfg.tendon.stiffness, self.cfg.tendon.damping);
+        let f = &self.cfg.finger;
         let (r1, r2, rs) = (
             self.cfg.tendon.pulley_radius_proximal,
             self.cfg.tendon.pulley_radius_distal,
             self.cfg.tendon.spool_radius,
         );
+        let (k1, k2, cj) = (
+            f.spring_stiffness_proximal,
+            f.spring_stiffness_distal,
+            f.joint_damping,
+        );
+        // Spring rest angles: open stop − preload.
+        let rest = [
+            f.rest_angle_proximal - f.spring_preload,
+            f.rest_angle_distal - f.spring_preload,
+        ];
         for i in 0..2 {
-            let (e, ed) = self.tendon_stretch(i);
+            let st = self.finger_state(i);
+            let (e, ed) = self.stretch_of(i, &st);
             let tension = if e > 0.0 {
                 (k * e + c * ed).max(0.0)
             } else {
                 0.0
             };
             self.tension[i] = tension;
-            let f = &self.fingers[i];
-            let s = f.side;
-            let (tp, td) = (s * (r1 - r2) * tension, s * r2 * tension);
-            let (hp, hd) = (f.proximal, f.distal);
+            // Flexion torques at the two joints: tendon, spring, viscous damping.
+            let j1 = r1 * tension - k1 * (st.q[0] - rest[0]) - cj * st.qd[0];
+            let j2 = r2 * tension - k2 * (st.q[1] - rest[1]) - cj * st.qd[1];
+            let fi = &self.fingers[i];
+            let s = fi.side;
+            // Each joint torque acts equal and opposite on its two bodies (the palm is fixed).
+            let (tp, td) = (s * (j1 - j2), s * j2);
+            let (hp, hd) = (fi.proximal, fi.distal);
             let bp = &mut self.world.bodies[hp];
             bp.reset_torques(false);
             bp.add_torque(tp as f32, true);

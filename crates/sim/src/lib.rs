@@ -12,6 +12,7 @@
 //! * [`plan`]: action plans (random primitives, replay from a file).
 //! * [`episode`]: grasp, manipulate, detect drops, record one episode.
 //! * [`generate`]: many episodes in parallel into a [`proprio_data::Dataset`].
+//! * [`render`]: pictures of episodes (the hand, its tendons and the object over chosen steps).
 
 pub mod actuator;
 pub mod config;
@@ -20,6 +21,7 @@ pub mod generate;
 pub mod hand;
 pub mod objects;
 pub mod plan;
+pub mod render;
 
 pub use actuator::{Actuator, Registers};
 pub use config::SimConfig;
@@ -41,6 +43,8 @@ pub enum SimError {
     Object(String),
     #[error("action plan: {0}")]
     Plan(String),
+    #[error("render: {0}")]
+    Render(String),
     #[error("data: {0}")]
     Data(#[from] proprio_data::DataError),
 }

@@ -84,6 +84,24 @@ impl ActionPlan {
             actions,
         }
     }
+
+    /// `count` random plans of `steps` actions drawn from `seed` alone, named `plan-000`, ...:
+    /// the paper's pre-defined action sequences, which every object (and a test set simulated
+    /// with another simulation seed) shares when replayed with [`PlanSource::Replay`].
+    pub fn fixed_set(cfg: &SimConfig, count: usize, steps: usize, seed: u64) -> Vec<ActionPlan> {
+        use rand::SeedableRng;
+        (0..count)
+            .map(|k| {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+                    seed ^ 0x91a7_5e7_0000_0000 ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
+                ActionPlan {
+                    name: format!("plan-{k:03}"),
+                    ..ActionPlan::random(cfg, steps, &mut rng)
+                }
+            })
+            .collect()
+    }
 }
 
 fn open_text(path: &Path) -> Result<String, SimError> {
@@ -185,6 +203,20 @@ mod tests {
                 assert!(off[i].abs() <= cfg.episode.max_excursion + 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn fixed_plan_sets_depend_on_their_seed_only() {
+        let cfg = SimConfig::default();
+        let a = ActionPlan::fixed_set(&cfg, 3, 50, 7);
+        assert_eq!(a, ActionPlan::fixed_set(&cfg, 3, 50, 7));
+        assert_eq!(a[2].name, "plan-002");
+        assert!(a.iter().all(|p| p.actions.len() == 50));
+        assert_ne!(a[0].actions, a[1].actions);
+        assert_ne!(
+            a[0].actions,
+            ActionPlan::fixed_set(&cfg, 1, 50, 8)[0].actions
+        );
     }
 
     #[test]

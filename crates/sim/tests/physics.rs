@@ -50,9 +50,10 @@ fn analytic(cfg: &SimConfig, g: f64) -> (f64, [f64; 2]) {
 fn free_finger_settles_at_the_tendon_spring_equilibrium() {
     // no gravity, fingers far apart so that finger 1 touches nothing
     // (a softer distal spring so that at the second goal both joints leave their stops before the
-    // finger reaches the palm)
+    // finger reaches the palm; no joint friction, which the analytic equilibrium leaves out: with
+    // it the finger stops anywhere within ±friction/stiffness of this point)
     let cfg = SimConfig::from_toml_overrides(
-        "[sim]\ngravity = 0.0\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\n",
+        "[sim]\ngravity = 0.0\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\njoint_friction = 0.0\n",
     )
     .unwrap();
     for g in [0.4, 1.2] {
@@ -116,55 +117,81 @@ fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
     }
 }
 
-/// The 30 mm cylinder, four start poses: under zero action the object moves < 1 mm in 10 s.
-/// (Not every object holds this still: see the crate README for the others' drift.)
+/// Every paper object (two start poses each) and every OpenHand object (one): once grasped, under
+/// zero action the object moves < 1 mm in 10 s and both fingers still touch it.
 #[test]
 fn grasped_object_at_zero_action_stays_put() {
+    use rayon::prelude::*;
     let cfg = SimConfig::default();
-    let shape = object_shape(&openhand_objects()[0]);
-    for seed in 1..=4 {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
-        let mut hand = hand.expect("cyl30 is grasped");
-        let p0 = hand.object_pose().unwrap();
-        hand.run((10.0 / cfg.sim.dt) as usize);
-        let p1 = hand.object_pose().unwrap();
-        let drift = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
-        eprintln!("seed {seed}: drift over 10 s: {:.3} mm", drift * 1e3);
-        assert!(drift < 1e-3, "drift {drift} m");
-        assert!(hand.object_touches(0) && hand.object_touches(1));
+    let mut jobs: Vec<(ObjectSpec, u64)> = Vec::new();
+    for o in paper_objects() {
+        jobs.push((o.clone(), 1));
+        jobs.push((o, 2));
+    }
+    for o in openhand_objects() {
+        jobs.push((o, 3));
+    }
+    let drifts: Vec<(String, u64, f64, bool)> = jobs
+        .par_iter()
+        .map(|(o, seed)| {
+            let shape = object_shape(o);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(*seed);
+            let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
+            let mut hand = hand.unwrap_or_else(|| panic!("{} is grasped", o.name));
+            let p0 = hand.object_pose().unwrap();
+            hand.run((10.0 / cfg.sim.dt) as usize);
+            let p1 = hand.object_pose().unwrap();
+            let drift = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+            let touch = hand.object_touches(0) && hand.object_touches(1);
+            (o.name.clone(), *seed, drift, touch)
+        })
+        .collect();
+    for (name, seed, drift, touch) in &drifts {
+        eprintln!(
+            "{name} (seed {seed}): drift over 10 s {:.4} mm, touching {touch}",
+            drift * 1e3
+        );
+    }
+    for (name, seed, drift, touch) in drifts {
+        assert!(drift < 1e-3, "{name} (seed {seed}): drift {drift} m");
+        assert!(touch, "{name} (seed {seed}): a finger lost the object");
     }
 }
 
 #[test]
 fn opening_the_fingers_drops_the_object() {
     let cfg = SimConfig::default();
-    let shape = object_shape(&openhand_objects()[0]);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
-    let mut hand = hand.expect("cyl30 is grasped");
-    let step = cfg.episode.action_step;
-    let plan = ActionPlan {
-        name: "open".into(),
-        actions: vec![[-step, -step]; 80],
-    };
-    let opts = EpisodeOptions {
-        plan,
-        session: Session::ideal(),
-        noise: false,
-    };
-    let (values, reason) = run_on_hand(&mut hand, &opts, 1);
-    let n = values.len() / proprio_sim::episode::N_CHANNELS;
-    eprintln!(
-        "dropped after {n} states; pose {:?} tips {:?} {:?} theta {:?}",
-        hand.object_pose(),
-        hand.finger_state(0),
-        hand.finger_state(1),
-        hand.actuators[0].theta
-    );
-    assert_eq!(reason, EndReason::Drop);
-    assert_eq!(reason.as_str(), "drop");
-    assert!(n < 81);
+    let objects = [openhand_objects()[0].clone(), paper_objects()[0].clone()];
+    for (k, object) in objects.iter().enumerate() {
+        let shape = object_shape(object);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5 + k as u64);
+        let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
+        let mut hand = hand.unwrap_or_else(|| panic!("{} is grasped", object.name));
+        let step = cfg.episode.action_step;
+        let plan = ActionPlan {
+            name: "open".into(),
+            actions: vec![[-step, -step]; 80],
+        };
+        let opts = EpisodeOptions {
+            plan,
+            session: Session::ideal(),
+            noise: false,
+        };
+        let (values, reason) = run_on_hand(&mut hand, &opts, 1);
+        let n = values.len() / proprio_sim::episode::N_CHANNELS;
+        eprintln!(
+            "{}: dropped after {n} states; pose {:?} theta {:?}",
+            object.name,
+            hand.object_pose(),
+            [hand.actuators[0].theta, hand.actuators[1].theta]
+        );
+        assert_eq!(reason, EndReason::Drop, "{}", object.name);
+        assert_eq!(reason.as_str(), "drop");
+        assert!(n < 81, "{}", object.name);
+        // The drop state carries no action.
+        let last = &values[values.len() - proprio_sim::episode::N_CHANNELS..];
+        assert_eq!((last[4], last[5]), (0.0, 0.0));
+    }
 }
 
 #[test]
