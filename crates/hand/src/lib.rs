@@ -12,6 +12,11 @@
 //!   e-manual, independently of `dynamixel2`.
 //! * [`virtual_servo`]: servos answering on a pseudo-terminal, with fault injection (corrupt
 //!   CRC, dropped replies, missing servo, hardware error bits), for end-to-end tests.
+//! * [`virtual_hand`]: the same responder with the physics simulator (`proprio-sim`) moving
+//!   the servos in real time and an object between the fingers, re-placed after every drop.
+//! * [`session`]: grasp to a load threshold, a fixed-rate action plan loop with safety limits
+//!   and timing statistics, release; [`live`]: that loop feeding a streaming recognizer;
+//!   [`record`]: the collection loop appending episodes to a Parquet dataset.
 //! * [`rosbag`]: ROS 2 MCAP bags (`sensor_msgs/JointState`, the OpenHand node's
 //!   `/gripper/pos` and `/gripper/load`) into a [`proprio_data::Dataset`].
 //!
@@ -30,13 +35,23 @@
 pub mod bus;
 mod error;
 pub mod hand;
+pub mod live;
 pub mod protocol;
+pub mod record;
 pub mod rosbag;
 pub mod servo;
+pub mod session;
+pub mod virtual_hand;
 pub mod virtual_servo;
 
 pub use bus::{Bus, BusConfig, DxlBus, PingInfo, Reply};
 pub use error::HandError;
 pub use hand::{Hand, HandConfig, HandState, ServoHand};
+pub use live::{run_live, LiveOptions, LiveReport, LiveStep};
+pub use record::{record, RecordEvent, RecordOptions, RecordReport};
 pub use rosbag::{read_bag, BagError, BagOptions};
 pub use servo::{HardwareErrors, OperatingMode, ServoModel};
+pub use session::{
+    EndReason, GraspConfig, LoopConfig, PlanSource, Safety, SessionError, TimingReport,
+};
+pub use virtual_hand::{FaultPlan, VirtualHand, VirtualHandConfig};

@@ -24,6 +24,10 @@ pub mod inst {
     pub const STATUS: u8 = 0x55;
     pub const SYNC_READ: u8 = 0x82;
     pub const SYNC_WRITE: u8 = 0x83;
+    /// Fast sync read: one status packet (ID `0xFE`) carrying every servo's data.
+    pub const FAST_SYNC_READ: u8 = 0x8A;
+    pub const BULK_READ: u8 = 0x92;
+    pub const BULK_WRITE: u8 = 0x93;
 }
 
 /// Error numbers of a status packet (bits 0..6 of its error byte); bit 7 is the alert bit.

@@ -6,14 +6,18 @@
 //! ([`crate::protocol`], written from the e-manual independently of `dynamixel2`), keeps a
 //! control table per servo (XM430 layout: model, operating mode, current limit, torque enable,
 //! hardware error status, goal and present position and current), and answers with status
-//! packets: ping (also broadcast), read, write, sync read and sync write. A servo with torque on
-//! moves its present position toward the goal, by at most `speed` counts per instruction
-//! received; an optional contact position stops it there and raises its present current with the
-//! squeeze, up to the current limit (an object in the hand).
+//! packets: ping (also broadcast), read, write, reg write and action, sync read, fast sync read,
+//! bulk read, sync write, bulk write and reboot, each as its status return level (address 68)
+//! allows. A servo with torque on moves its present position toward the goal, by at most
+//! `speed` counts per instruction received; an optional contact position stops it there and
+//! raises its present current with the squeeze, up to the current limit (an object in the hand).
+//! [`crate::virtual_hand`] uses the same responder with the physics simulator moving the servos
+//! instead.
 //!
-//! Fault switches ([`VirtualServos`]): corrupt the CRC of the next n replies, drop the next n
-//! replies, remove a servo from the bus, set hardware error bits (overload shuts the servo down:
-//! torque off, alert bit in every reply, as the real servo does).
+//! Fault switches ([`VirtualServos`]): corrupt the CRC of the next n replies or of each reply
+//! with a probability, drop the next n replies or each with a probability, remove a servo from
+//! the bus, set hardware error bits (overload shuts the servo down: torque off, alert bit in
+//! every reply, as the real servo does).
 
 use std::collections::BTreeMap;
 use std::io;
@@ -66,14 +70,14 @@ impl ServoTable {
         t
     }
 
-    fn set(&mut self, a: u16, bytes: &[u8]) {
+    pub(crate) fn set(&mut self, a: u16, bytes: &[u8]) {
         self.memory[a as usize..a as usize + bytes.len()].copy_from_slice(bytes);
     }
-    fn i32_at(&self, a: u16) -> i32 {
+    pub(crate) fn i32_at(&self, a: u16) -> i32 {
         let a = a as usize;
         i32::from_le_bytes(self.memory[a..a + 4].try_into().unwrap())
     }
-    fn u16_at(&self, a: u16) -> u16 {
+    pub(crate) fn u16_at(&self, a: u16) -> u16 {
         let a = a as usize;
         u16::from_le_bytes([self.memory[a], self.memory[a + 1]])
     }
@@ -166,13 +170,18 @@ impl ServoTable {
     }
 }
 
-/// Fault switches; each count is decremented as it takes effect.
+/// Fault switches. Each count is decremented as it takes effect; each probability applies to
+/// every status packet, drawn from the responder's own seeded generator.
 #[derive(Debug, Default, Clone)]
 pub struct Faults {
     /// Corrupt the CRC of the next n status packets.
     pub corrupt_replies: u32,
     /// Send nothing for the next n status packets.
     pub drop_replies: u32,
+    /// Corrupt the CRC of each status packet with this probability.
+    pub corrupt_probability: f64,
+    /// Drop each status packet with this probability.
+    pub drop_probability: f64,
 }
 
 /// What the responder received: one entry per valid instruction packet.
@@ -183,37 +192,119 @@ pub struct Received {
     pub params: Vec<u8>,
 }
 
-#[derive(Debug, Default)]
-struct State {
-    servos: BTreeMap<u8, ServoTable>,
-    faults: Faults,
+/// The received-packet log keeps at most this many entries (the oldest half is dropped), so
+/// that a responder running for hours does not grow without bound.
+const LOG_CAP: usize = 100_000;
+
+/// The bus as the servos see it: their control tables, the fault switches and the log.
+#[derive(Debug)]
+pub(crate) struct State {
+    pub(crate) servos: BTreeMap<u8, ServoTable>,
+    pub(crate) faults: Faults,
     log: Vec<Received>,
     bad_crc: usize,
+    /// Move each servo by [`ServoTable::step`] on every instruction (the plain virtual servos);
+    /// off when something else (the simulator of [`crate::virtual_hand`]) moves them.
+    toy_motion: bool,
+    /// xorshift64* state of the probabilistic faults (never 0).
+    rng: u64,
+    /// Registered writes (Reg Write) waiting for Action, per servo.
+    pending: BTreeMap<u8, (u16, Vec<u8>)>,
+}
+
+impl Default for State {
+    fn default() -> Self {
+        State {
+            servos: BTreeMap::new(),
+            faults: Faults::default(),
+            log: Vec::new(),
+            bad_crc: 0,
+            toy_motion: true,
+            rng: 0x9E37_79B9_7F4A_7C15,
+            pending: BTreeMap::new(),
+        }
+    }
 }
 
 impl State {
+    /// Servos of `model` with these IDs; `toy_motion` as in [`State::toy_motion`]; `seed` seeds
+    /// the probabilistic faults.
+    pub(crate) fn new(ids: &[u8], model: ServoModel, toy_motion: bool, seed: u64) -> State {
+        let mut state = State {
+            toy_motion,
+            rng: seed ^ 0x9E37_79B9_7F4A_7C15 | 1,
+            ..State::default()
+        };
+        for &id in ids {
+            state.servos.insert(id, ServoTable::new(id, model));
+        }
+        state
+    }
+
+    fn uniform(&mut self) -> f64 {
+        let mut x = self.rng;
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        self.rng = x;
+        (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
     /// Applies the fault switches to one status packet.
     fn emit(&mut self, mut packet: Vec<u8>, out: &mut Vec<u8>) {
         if self.faults.drop_replies > 0 {
             self.faults.drop_replies -= 1;
             return;
         }
+        if self.faults.drop_probability > 0.0 && self.uniform() < self.faults.drop_probability {
+            return;
+        }
+        let mut corrupt = false;
         if self.faults.corrupt_replies > 0 {
             self.faults.corrupt_replies -= 1;
+            corrupt = true;
+        } else if self.faults.corrupt_probability > 0.0
+            && self.uniform() < self.faults.corrupt_probability
+        {
+            corrupt = true;
+        }
+        if corrupt {
             let n = packet.len();
             packet[n - 1] ^= 0x5A;
         }
         out.extend_from_slice(&packet);
     }
 
-    fn handle(&mut self, p: protocol::Packet) -> Vec<u8> {
+    /// Whether servo `id` sends a status packet for `instruction` at its status return level
+    /// (address 68: 0 answers ping only, 1 ping and reads, 2 everything).
+    fn answers(&self, id: u8, instruction: u8) -> bool {
+        let level = self.servos[&id].memory[addr::STATUS_RETURN_LEVEL as usize];
+        match instruction {
+            inst::PING => true,
+            inst::READ | inst::SYNC_READ | inst::FAST_SYNC_READ | inst::BULK_READ => level >= 1,
+            _ => level >= 2,
+        }
+    }
+
+    /// One servo's write (Write, Reg Write's Action, Sync/Bulk Write) with the side effects the
+    /// firmware has: a reboot-only torque after a shutdown, and so on (see [`ServoTable::write`]).
+    fn write_servo(&mut self, id: u8, a: u16, data: &[u8]) -> Option<u8> {
+        self.servos.get_mut(&id).map(|s| s.write(a, data))
+    }
+
+    pub(crate) fn handle(&mut self, p: protocol::Packet) -> Vec<u8> {
+        if self.log.len() >= LOG_CAP {
+            self.log.drain(..LOG_CAP / 2);
+        }
         self.log.push(Received {
             id: p.id,
             instruction: p.instruction,
             params: p.params.clone(),
         });
-        for s in self.servos.values_mut() {
-            s.step();
+        if self.toy_motion {
+            for s in self.servos.values_mut() {
+                s.step();
+            }
         }
         let mut out = Vec::new();
         let ids: Vec<u8> = if p.id == BROADCAST_ID {
@@ -253,19 +344,39 @@ impl State {
                     (Some(_), Some(_)) => protocol::status(id, status_error::ACCESS, &[]),
                     _ => protocol::status(id, status_error::DATA_LENGTH, &[]),
                 };
-                self.emit(pk, &mut out);
-            }
-            inst::WRITE => {
-                let Some(a) = u16_at(0) else {
-                    let pk = protocol::status(p.id, status_error::DATA_LENGTH, &[]);
+                if self.answers(id, inst::READ) {
                     self.emit(pk, &mut out);
+                }
+            }
+            inst::WRITE | inst::REG_WRITE => {
+                let Some(a) = u16_at(0) else {
+                    if p.id != BROADCAST_ID && self.answers(p.id, p.instruction) {
+                        let pk = protocol::status(p.id, status_error::DATA_LENGTH, &[]);
+                        self.emit(pk, &mut out);
+                    }
                     return out;
                 };
                 for id in ids {
-                    let s = self.servos.get_mut(&id).unwrap();
-                    let code = s.write(a, &p.params[2..]);
-                    let e = code | s.error_byte();
-                    if p.id != BROADCAST_ID {
+                    let code = if p.instruction == inst::WRITE {
+                        self.write_servo(id, a, &p.params[2..]).unwrap_or(0)
+                    } else {
+                        self.pending.insert(id, (a, p.params[2..].to_vec()));
+                        0
+                    };
+                    let e = code | self.servos[&id].error_byte();
+                    if p.id != BROADCAST_ID && self.answers(id, p.instruction) {
+                        let pk = protocol::status(id, e, &[]);
+                        self.emit(pk, &mut out);
+                    }
+                }
+            }
+            inst::ACTION => {
+                for id in ids {
+                    if let Some((a, data)) = self.pending.remove(&id) {
+                        self.write_servo(id, a, &data);
+                    }
+                    if p.id != BROADCAST_ID && self.answers(id, inst::ACTION) {
+                        let e = self.servos[&id].error_byte();
                         let pk = protocol::status(id, e, &[]);
                         self.emit(pk, &mut out);
                     }
@@ -276,10 +387,63 @@ impl State {
                     let (a, n) = (a as usize, n as usize);
                     for &id in &p.params[4..] {
                         if let Some(s) = self.servos.get(&id) {
-                            if a + n <= addr::TABLE_SIZE {
+                            if a + n <= addr::TABLE_SIZE && self.answers(id, inst::SYNC_READ) {
                                 let pk = protocol::status(id, s.error_byte(), &s.memory[a..a + n]);
                                 self.emit(pk, &mut out);
                             }
+                        }
+                    }
+                }
+            }
+            inst::FAST_SYNC_READ if p.id == BROADCAST_ID => {
+                // One status packet from ID 0xFE: per servo its error, ID and data, with a CRC
+                // between servos (the running CRC of the packet so far, as the daisy chain
+                // computes it) and the packet's own CRC at the end. Not byte-stuffed, as the
+                // SDK reads it. A servo missing from the chain breaks it: no reply at all.
+                if let (Some(a), Some(n)) = (u16_at(0), u16_at(2)) {
+                    let (a, n) = (a as usize, n as usize);
+                    let want = &p.params[4..];
+                    if a + n <= addr::TABLE_SIZE
+                        && !want.is_empty()
+                        && want.iter().all(|id| self.servos.contains_key(id))
+                        && want
+                            .iter()
+                            .all(|&id| self.answers(id, inst::FAST_SYNC_READ))
+                    {
+                        let k = want.len();
+                        let len = (1 + k * (n + 4)) as u16;
+                        let mut pk = protocol::HEADER.to_vec();
+                        pk.push(BROADCAST_ID);
+                        pk.extend_from_slice(&len.to_le_bytes());
+                        pk.push(inst::STATUS);
+                        for (j, id) in want.iter().enumerate() {
+                            let s = &self.servos[id];
+                            pk.push(s.error_byte());
+                            pk.push(*id);
+                            pk.extend_from_slice(&s.memory[a..a + n]);
+                            if j + 1 < k {
+                                let crc = protocol::crc16(0, &pk);
+                                pk.extend_from_slice(&crc.to_le_bytes());
+                            }
+                        }
+                        let crc = protocol::crc16(0, &pk);
+                        pk.extend_from_slice(&crc.to_le_bytes());
+                        self.emit(pk, &mut out);
+                    }
+                }
+            }
+            inst::BULK_READ if p.id == BROADCAST_ID => {
+                for item in p.params.chunks(5) {
+                    if item.len() < 5 {
+                        break;
+                    }
+                    let id = item[0];
+                    let a = u16::from_le_bytes([item[1], item[2]]) as usize;
+                    let n = u16::from_le_bytes([item[3], item[4]]) as usize;
+                    if let Some(s) = self.servos.get(&id) {
+                        if a + n <= addr::TABLE_SIZE && self.answers(id, inst::BULK_READ) {
+                            let pk = protocol::status(id, s.error_byte(), &s.memory[a..a + n]);
+                            self.emit(pk, &mut out);
                         }
                     }
                 }
@@ -289,19 +453,32 @@ impl State {
                     let n = n as usize;
                     for chunk in p.params[4..].chunks(n + 1) {
                         if chunk.len() == n + 1 {
-                            if let Some(s) = self.servos.get_mut(&chunk[0]) {
-                                s.write(a, &chunk[1..]);
-                            }
+                            self.write_servo(chunk[0], a, &chunk[1..]);
                         }
                     }
+                }
+            }
+            inst::BULK_WRITE if p.id == BROADCAST_ID => {
+                let mut rest = &p.params[..];
+                while rest.len() >= 5 {
+                    let id = rest[0];
+                    let a = u16::from_le_bytes([rest[1], rest[2]]);
+                    let n = u16::from_le_bytes([rest[3], rest[4]]) as usize;
+                    if rest.len() < 5 + n {
+                        break;
+                    }
+                    self.write_servo(id, a, &rest[5..5 + n]);
+                    rest = &rest[5 + n..];
                 }
             }
             inst::REBOOT if p.id != BROADCAST_ID => {
                 let s = self.servos.get_mut(&p.id).unwrap();
                 s.memory[addr::HARDWARE_ERROR_STATUS as usize] = 0;
                 s.memory[addr::TORQUE_ENABLE as usize] = 0;
-                let pk = protocol::status(p.id, 0, &[]);
-                self.emit(pk, &mut out);
+                if self.answers(p.id, inst::REBOOT) {
+                    let pk = protocol::status(p.id, 0, &[]);
+                    self.emit(pk, &mut out);
+                }
             }
             _ => {
                 if p.id != BROADCAST_ID {
@@ -335,12 +512,13 @@ impl std::fmt::Debug for VirtualServos {
 impl VirtualServos {
     /// Starts servos of `model` with these IDs on a new pseudo-terminal.
     pub fn spawn(ids: &[u8], model: ServoModel) -> io::Result<Self> {
+        Self::spawn_state(State::new(ids, model, true, 0))
+    }
+
+    /// Starts the responder on a new pseudo-terminal for a prepared bus state.
+    pub(crate) fn spawn_state(state: State) -> io::Result<Self> {
         let (master, slave) = SerialPort::pair()?;
         let path = pty_path(&slave)?;
-        let mut state = State::default();
-        for &id in ids {
-            state.servos.insert(id, ServoTable::new(id, model));
-        }
         let state = Arc::new(Mutex::new(state));
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -356,6 +534,11 @@ impl VirtualServos {
             path,
             _slave: slave,
         })
+    }
+
+    /// The shared bus state, for what moves the servos (the simulator thread).
+    pub(crate) fn shared(&self) -> Arc<Mutex<State>> {
+        self.state.clone()
     }
 
     /// The client side's device path (`/dev/pts/N`), to open like a USB serial adapter.

@@ -1,0 +1,687 @@
+//! What `live` and `record` share: closing the hand to a load threshold, running an action plan
+//! at a fixed rate with safety checks and timing statistics, and opening the hand again. All of
+//! it is generic over [`Hand`], so it runs the same on the real hand, on the
+//! [virtual hand](crate::virtual_hand), or on a test double.
+//!
+//! Safety, in every loop here: a stop flag (set by Ctrl-C) is polled at least every 10 ms; an
+//! actuator whose torque is above [`Safety::load_limit`] is not pulled further (closing actions
+//! are replaced by 0); any [`HandError`] ends the session, and [`ServoHand`](crate::ServoHand)
+//! has switched the torque off before it returns one. [`release`] always ends with torque off.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use proprio_data::{Channel, Role};
+use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
+use proprio_sim::{ActionPlan, SimConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::hand::{Hand, HandState};
+use crate::HandError;
+
+/// Why a session could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    Hand(#[from] HandError),
+    #[error("interrupted")]
+    Interrupted,
+    #[error("no grasp: within {timeout_s} s the loads reached {loads:.3?} N·m, short of the {threshold:.3} N·m threshold (is an object between the fingers?)")]
+    NoGrasp {
+        loads: Vec<f64>,
+        threshold: f64,
+        timeout_s: f64,
+    },
+    #[error("{0}")]
+    Invalid(String),
+    #[error("{0}")]
+    Data(#[from] proprio_data::DataError),
+}
+
+/// How to close the hand on an object (the paper's grasp, as the OpenHand node does it).
+/// Defaults: the threshold of the real recordings (80 present-current counts of an XM430,
+/// 0.215 A, 0.383 N·m) and the simulator's close procedure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspConfig {
+    /// Each actuator closes until its torque reaches this (N·m).
+    pub load_threshold: f64,
+    /// Goal ramp while closing (rad/s).
+    pub close_speed: f64,
+    /// Give up closing after this.
+    pub timeout: Duration,
+    /// Then, for this long, actuators below the threshold close further...
+    pub retighten: Duration,
+    /// ... by at most this much (rad).
+    pub retighten_max: f64,
+    /// Then hold still for this long before the plan starts.
+    pub settle: Duration,
+    /// Period of the close loop.
+    pub tick: Duration,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        GraspConfig {
+            load_threshold: 0.215 * 4.1 / 2.3,
+            close_speed: 0.8,
+            timeout: Duration::from_secs(4),
+            retighten: Duration::from_millis(1500),
+            retighten_max: 0.15,
+            settle: Duration::from_millis(1500),
+            tick: Duration::from_millis(20),
+        }
+    }
+}
+
+/// Limits that keep the hand and the object safe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Safety {
+    /// Above this torque (N·m) an actuator is not pulled further.
+    pub load_limit: f64,
+    /// How far (rad) a plan may take a goal from the grasp goal, either way.
+    pub max_excursion: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Safety {
+            load_limit: 1.2,
+            max_excursion: 0.6,
+        }
+    }
+}
+
+/// A drop seen in the loads: every actuator below `load` N·m for `steps` consecutive steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DropDetect {
+    pub load: f64,
+    pub steps: usize,
+}
+
+impl Default for DropDetect {
+    fn default() -> Self {
+        DropDetect {
+            load: 0.05,
+            steps: 5,
+        }
+    }
+}
+
+/// The fixed-rate plan loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopConfig {
+    /// Control period (paper: 10 Hz).
+    pub period: Duration,
+    pub safety: Safety,
+    /// End the episode when the object drops (`None`: run the whole plan).
+    pub drop: Option<DropDetect>,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig {
+            period: Duration::from_millis(100),
+            safety: Safety::default(),
+            drop: Some(DropDetect::default()),
+        }
+    }
+}
+
+/// The hand after a grasp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grasp {
+    /// Angles before closing (where [`release`] returns).
+    pub open: Vec<f64>,
+    /// Goals holding the grasp.
+    pub goals: Vec<f64>,
+    /// Torques when the grasp settled (N·m).
+    pub loads: Vec<f64>,
+    /// Time spent closing, re-tightening and settling.
+    pub duration: Duration,
+}
+
+/// Sleeps until `t`, waking at least every 10 ms to check `stop`; spins the last 1.5 ms for a
+/// precise wake-up. Returns false if stopped.
+pub fn sleep_until(t: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= t {
+            return true;
+        }
+        let left = t - now;
+        if left > Duration::from_micros(1500) {
+            std::thread::sleep((left - Duration::from_micros(1000)).min(Duration::from_millis(10)));
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+fn check(stop: &AtomicBool) -> Result<(), SessionError> {
+    if stop.load(Ordering::SeqCst) {
+        Err(SessionError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
+/// Torque on, then close every actuator (goal ramp at `close_speed`) until its torque reaches
+/// the threshold; re-tighten those the settling object unloaded; settle. The torque stays on.
+/// On failure the hand is left as it is: call [`release`].
+pub fn close_to_load<H: Hand + ?Sized>(
+    hand: &mut H,
+    cfg: &GraspConfig,
+    safety: &Safety,
+    stop: &AtomicBool,
+) -> Result<Grasp, SessionError> {
+    let t0 = Instant::now();
+    check(stop)?;
+    hand.enable()?;
+    let s = hand.read_state()?;
+    let open = s.angles.clone();
+    let mut goals = open.clone();
+    let n = goals.len();
+    let dg = cfg.close_speed * cfg.tick.as_secs_f64();
+    let threshold = cfg.load_threshold.min(safety.load_limit);
+    let mut held = vec![false; n];
+    let mut loads = s.torques.clone();
+    let mut next = Instant::now();
+    while !held.iter().all(|&h| h) {
+        if t0.elapsed() > cfg.timeout {
+            return Err(SessionError::NoGrasp {
+                loads,
+                threshold,
+                timeout_s: cfg.timeout.as_secs_f64(),
+            });
+        }
+        for j in 0..n {
+            if !held[j] {
+                if loads[j] >= threshold {
+                    held[j] = true;
+                } else {
+                    goals[j] += dg;
+                }
+            }
+        }
+        hand.command_angles(&goals)?;
+        next += cfg.tick;
+        if !sleep_until(next, stop) {
+            return Err(SessionError::Interrupted);
+        }
+        loads = hand.read_state()?.torques;
+    }
+    // The object shifts into the grasp and unloads the tendons: close those further.
+    let start = goals.clone();
+    let t1 = Instant::now();
+    while t1.elapsed() < cfg.retighten {
+        for j in 0..n {
+            if loads[j] < threshold && goals[j] < start[j] + cfg.retighten_max {
+                goals[j] += dg;
+            }
+        }
+        hand.command_angles(&goals)?;
+        next += cfg.tick;
+        if !sleep_until(next, stop) {
+            return Err(SessionError::Interrupted);
+        }
+        loads = hand.read_state()?.torques;
+    }
+    let t2 = Instant::now();
+    while t2.elapsed() < cfg.settle {
+        next += cfg.tick;
+        if !sleep_until(next, stop) {
+            return Err(SessionError::Interrupted);
+        }
+        loads = hand.read_state()?.torques;
+        if loads.iter().any(|&l| l > safety.load_limit) {
+            return Err(SessionError::Invalid(format!(
+                "load {loads:.3?} N·m above the limit {} N·m while settling",
+                safety.load_limit
+            )));
+        }
+    }
+    Ok(Grasp {
+        open,
+        goals,
+        loads,
+        duration: t0.elapsed(),
+    })
+}
+
+/// Opens the hand: goals back to `open` (the angles before the grasp), waits until the
+/// actuators get there (or `timeout`), then switches the torque off. Not interruptible: it is
+/// what an interruption does. With `open` empty, only switches the torque off.
+pub fn release<H: Hand + ?Sized>(
+    hand: &mut H,
+    open: &[f64],
+    timeout: Duration,
+) -> Result<(), HandError> {
+    let moved = (|| -> Result<(), HandError> {
+        if open.is_empty() {
+            return Ok(());
+        }
+        hand.command_angles(open)?;
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            std::thread::sleep(Duration::from_millis(20));
+            let s = hand.read_state()?;
+            if s.angles.iter().zip(open).all(|(a, o)| (a - o).abs() < 0.05) {
+                break;
+            }
+        }
+        Ok(())
+    })();
+    let off = hand.stop();
+    moved.and(off)
+}
+
+/// How a plan loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndReason {
+    /// The plan ran to its end.
+    PlanEnded,
+    /// The recognizer's certainty passed the threshold.
+    Certain,
+    /// The loads fell away: the object dropped.
+    Dropped,
+    /// Ctrl-C.
+    Interrupted,
+    /// A fault (see the error).
+    Fault,
+    /// The grasp failed; no state was recorded.
+    NoGrasp,
+}
+
+impl EndReason {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EndReason::PlanEnded => "steps",
+            EndReason::Certain => "certain",
+            EndReason::Dropped => "drop",
+            EndReason::Interrupted => "interrupted",
+            EndReason::Fault => "fault",
+            EndReason::NoGrasp => "no_grasp",
+        }
+    }
+}
+
+/// What a step callback tells the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    Stop(EndReason),
+}
+
+/// Timing of a fixed-rate loop: each step's start (when its state was read) against its
+/// deadline `t0 + k·period`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TimingReport {
+    pub steps: usize,
+    pub nominal_ms: f64,
+    /// Mean and standard deviation of the intervals between step starts (ms).
+    pub period_mean_ms: f64,
+    pub period_std_ms: f64,
+    /// The largest |interval − nominal| (ms).
+    pub period_max_dev_ms: f64,
+    /// Lateness of step starts after their deadlines: mean and max (ms).
+    pub late_mean_ms: f64,
+    pub late_max_ms: f64,
+    /// Time from a step's start to its command sent (read, recognize, write): mean and max (ms).
+    pub work_mean_ms: f64,
+    pub work_max_ms: f64,
+    /// Steps that started 10 % of a period or more after their deadline. A step a whole period
+    /// late re-anchors the schedule (the loop does not burst to catch up).
+    pub missed: usize,
+}
+
+impl std::fmt::Display for TimingReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} steps at {:.0} ms: period {:.2} ± {:.2} ms (max deviation {:.2} ms), start lateness mean {:.2} ms max {:.2} ms, work per step mean {:.2} ms max {:.2} ms, missed deadlines {}",
+            self.steps,
+            self.nominal_ms,
+            self.period_mean_ms,
+            self.period_std_ms,
+            self.period_max_dev_ms,
+            self.late_mean_ms,
+            self.late_max_ms,
+            self.work_mean_ms,
+            self.work_max_ms,
+            self.missed
+        )
+    }
+}
+
+#[derive(Debug, Default)]
+struct Timer {
+    starts: Vec<Instant>,
+    late: Vec<f64>,
+    work: Vec<f64>,
+    missed: usize,
+}
+
+impl Timer {
+    fn report(&self, period: Duration) -> TimingReport {
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let nominal = ms(period);
+        let intervals: Vec<f64> = self.starts.windows(2).map(|w| ms(w[1] - w[0])).collect();
+        let mean = |v: &[f64]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        let pm = mean(&intervals);
+        let var = mean(
+            &intervals
+                .iter()
+                .map(|x| (x - pm).powi(2))
+                .collect::<Vec<_>>(),
+        );
+        TimingReport {
+            steps: self.starts.len(),
+            nominal_ms: nominal,
+            period_mean_ms: pm,
+            period_std_ms: var.sqrt(),
+            period_max_dev_ms: intervals
+                .iter()
+                .map(|x| (x - nominal).abs())
+                .fold(0.0, f64::max),
+            late_mean_ms: mean(&self.late),
+            late_max_ms: max(&self.late),
+            work_mean_ms: mean(&self.work),
+            work_max_ms: max(&self.work),
+            missed: self.missed,
+        }
+    }
+}
+
+/// The channels of a session's states: `{joint}.angle`, `{joint}.torque`, `{joint}.action`
+/// (the goal change applied after the state, rad).
+pub fn session_channels(joints: &[String]) -> Vec<Channel> {
+    let mut c = crate::hand::channels(joints);
+    c.extend(
+        joints
+            .iter()
+            .map(|j| Channel::new(format!("{j}.action"), Role::Action)),
+    );
+    c
+}
+
+/// Which value of a session state (in [`session_channels`] order) feeds each of a model's
+/// channels: by name when the model knows them all, else by role and order (the k-th angle
+/// channel of the model reads the k-th joint's angle), so that a model trained on simulated
+/// data (`angle_1`, `torque_1`, ...) or on another recording's names runs on this hand.
+pub fn map_channels(model: &[Channel], session: &[Channel]) -> Result<Vec<usize>, SessionError> {
+    if let Some(by_name) = model
+        .iter()
+        .map(|m| {
+            session
+                .iter()
+                .position(|s| s.name == m.name && s.role == m.role)
+        })
+        .collect::<Option<Vec<_>>>()
+    {
+        return Ok(by_name);
+    }
+    let mut used = std::collections::BTreeMap::<Role, usize>::new();
+    model
+        .iter()
+        .map(|m| {
+            let k = used.entry(m.role).or_insert(0);
+            let found = session
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.role == m.role)
+                .nth(*k)
+                .map(|(i, _)| i);
+            *k += 1;
+            found.ok_or_else(|| {
+                SessionError::Invalid(format!(
+                    "the model reads channel `{}` ({}), which this hand cannot give: it has {}",
+                    m.name,
+                    m.role,
+                    session
+                        .iter()
+                        .map(|s| format!("{} ({})", s.name, s.role))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })
+        })
+        .collect()
+}
+
+/// What a plan loop recorded.
+#[derive(Debug)]
+pub struct PlanRun {
+    /// States in [`session_channels`] order, row-major.
+    pub rows: Vec<f64>,
+    pub n_channels: usize,
+    pub end: EndReason,
+    pub error: Option<SessionError>,
+    pub timing: TimingReport,
+    /// Closing actions withheld because the load was above the limit.
+    pub clipped: usize,
+}
+
+impl PlanRun {
+    pub fn len(&self) -> usize {
+        self.rows.len() / self.n_channels.max(1)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+}
+
+/// Runs `plan` on a grasped hand at `cfg.period`: at each step, reads the state, decides the
+/// action (the plan's, with closing withheld above the load limit and goals kept within the
+/// excursion limit), records the state with that action, calls `on_step` (which may stop the
+/// loop), and commands the new goals. A plan of n actions gives n + 1 states; the last state
+/// (or the one where the loop stopped) carries action 0. Faults end the loop with the states so
+/// far; the hand is not released here.
+pub fn run_plan<H: Hand + ?Sized>(
+    hand: &mut H,
+    grasp: &Grasp,
+    plan: &[[f64; 2]],
+    cfg: &LoopConfig,
+    stop: &AtomicBool,
+    on_step: &mut dyn FnMut(usize, &HandState, &[f64]) -> Flow,
+) -> PlanRun {
+    let n_joints = grasp.goals.len();
+    let n_channels = 3 * n_joints;
+    let mut out = PlanRun {
+        rows: Vec::with_capacity((plan.len() + 1) * n_channels),
+        n_channels,
+        end: EndReason::PlanEnded,
+        error: None,
+        timing: TimingReport::default(),
+        clipped: 0,
+    };
+    if n_joints != 2 {
+        out.end = EndReason::Fault;
+        out.error = Some(SessionError::Invalid(format!(
+            "action plans move two actuators; this hand has {n_joints}"
+        )));
+        return out;
+    }
+    let mut goals = grasp.goals.clone();
+    let mut timer = Timer::default();
+    let mut low_steps = 0;
+    let period = cfg.period;
+    let mut deadline = Instant::now();
+    for t in 0..=plan.len() {
+        if !sleep_until(deadline, stop) {
+            out.end = EndReason::Interrupted;
+            break;
+        }
+        let start = Instant::now();
+        let late = start.saturating_duration_since(deadline);
+        timer.starts.push(start);
+        timer.late.push(late.as_secs_f64() * 1e3);
+        if late >= period / 10 {
+            timer.missed += 1;
+        }
+        if late >= period {
+            deadline = start; // re-anchor: never burst to catch up
+        }
+        let state = match hand.read_state() {
+            Ok(s) => s,
+            Err(e) => {
+                out.end = EndReason::Fault;
+                out.error = Some(e.into());
+                timer.starts.pop();
+                timer.late.pop();
+                break;
+            }
+        };
+        let mut action = if t < plan.len() {
+            plan[t].to_vec()
+        } else {
+            vec![0.0; 2]
+        };
+        for j in 0..2 {
+            if action[j] > 0.0 && state.torques[j] > cfg.safety.load_limit {
+                action[j] = 0.0;
+                out.clipped += 1;
+            }
+            let next = goals[j] + action[j];
+            if (next - grasp.goals[j]).abs() > cfg.safety.max_excursion {
+                action[j] = 0.0;
+            }
+        }
+        out.rows.extend_from_slice(&state.angles);
+        out.rows.extend_from_slice(&state.torques);
+        out.rows.extend_from_slice(&action);
+        let row_start = out.rows.len() - n_channels;
+        let flow = on_step(t, &state, &out.rows[row_start..]);
+        if let Some(d) = cfg.drop {
+            if state.torques.iter().all(|&l| l.abs() < d.load) {
+                low_steps += 1;
+            } else {
+                low_steps = 0;
+            }
+        }
+        let stop_as = match flow {
+            Flow::Stop(r) => Some(r),
+            Flow::Continue if cfg.drop.is_some_and(|d| low_steps >= d.steps) => {
+                Some(EndReason::Dropped)
+            }
+            Flow::Continue if t == plan.len() => Some(EndReason::PlanEnded),
+            Flow::Continue => None,
+        };
+        if let Some(r) = stop_as {
+            // The state where the loop stopped carries no action.
+            for v in &mut out.rows[row_start + 2 * n_joints..] {
+                *v = 0.0;
+            }
+            timer.work.push(start.elapsed().as_secs_f64() * 1e3);
+            out.end = r;
+            break;
+        }
+        for j in 0..2 {
+            goals[j] += action[j];
+        }
+        if let Err(e) = hand.command_angles(&goals) {
+            out.end = EndReason::Fault;
+            out.error = Some(e.into());
+            break;
+        }
+        timer.work.push(start.elapsed().as_secs_f64() * 1e3);
+        deadline += period;
+    }
+    out.timing = timer.report(period);
+    out
+}
+
+/// Where actions come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanSource {
+    /// The paper's random primitives (each actuator −1°, 0 or +1° per step, held 3–12 steps),
+    /// from the simulator's generator and its `[episode]` parameters; episode k uses seed + k.
+    Random { steps: usize, seed: u64 },
+    /// Plans read from a CSV file (`action_1`, `action_2` in rad per step, optional `episode`
+    /// column; an OpenHand recording's actions are converted to radians); episode k uses plan
+    /// k mod count, cut to `steps` if given.
+    File {
+        plans: Vec<ActionPlan>,
+        steps: Option<usize>,
+    },
+}
+
+impl PlanSource {
+    /// Reads plans from a CSV file.
+    pub fn from_csv(path: &std::path::Path, steps: Option<usize>) -> Result<Self, SessionError> {
+        let cfg = SimConfig::default();
+        let plans = plans_from_csv(path, recorded_action_scale(&cfg))
+            .map_err(|e| SessionError::Invalid(e.to_string()))?;
+        Ok(PlanSource::File { plans, steps })
+    }
+
+    /// The plan of episode `k`.
+    pub fn plan(&self, k: usize) -> ActionPlan {
+        match self {
+            PlanSource::Random { steps, seed } => {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
+                let mut p = ActionPlan::random(&SimConfig::default(), *steps, &mut rng);
+                p.name = format!("random{}", seed.wrapping_add(k as u64));
+                p
+            }
+            PlanSource::File { plans, steps } => {
+                let p = &plans[k % plans.len()];
+                ActionPlan {
+                    name: p.name.clone(),
+                    actions: p
+                        .actions
+                        .iter()
+                        .take(steps.unwrap_or(usize::MAX))
+                        .copied()
+                        .collect(),
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channels_map_by_name_or_by_role() {
+        let joints = vec!["motor1".to_string(), "motor2".to_string()];
+        let s = session_channels(&joints);
+        assert_eq!(s.len(), 6);
+        let sim = vec![
+            Channel::new("angle_1", Role::Angle),
+            Channel::new("angle_2", Role::Angle),
+            Channel::new("torque_1", Role::Torque),
+            Channel::new("torque_2", Role::Torque),
+            Channel::new("action_2", Role::Action),
+        ];
+        assert_eq!(map_channels(&sim, &s).unwrap(), vec![0, 1, 2, 3, 4]);
+        let named = vec![
+            Channel::new("motor2.torque", Role::Torque),
+            Channel::new("motor1.angle", Role::Angle),
+        ];
+        assert_eq!(map_channels(&named, &s).unwrap(), vec![3, 0]);
+        let signal = vec![Channel::new("x", Role::Signal)];
+        let e = map_channels(&signal, &s).unwrap_err().to_string();
+        assert!(e.contains("`x`") && e.contains("motor1.angle"), "{e}");
+    }
+
+    #[test]
+    fn random_plans_are_seeded_per_episode() {
+        let p = PlanSource::Random { steps: 30, seed: 4 };
+        assert_eq!(p.plan(0), p.plan(0));
+        assert_ne!(p.plan(0).actions, p.plan(1).actions);
+        assert_eq!(p.plan(2).actions.len(), 30);
+    }
+}

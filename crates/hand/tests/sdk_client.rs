@@ -1,0 +1,79 @@
+//! The virtual hand against ROBOTIS's official Python Dynamixel SDK (tests/sdk_client.py), an
+//! independent implementation of Protocol 2.0: if it talks to the virtual hand, so will any
+//! user's script written for real XM430 servos. Skipped with a note when `dynamixel_sdk` is not
+//! importable, unless `CI` is set: then it fails (`.ci/run` installs `dynamixel-sdk`).
+
+use std::path::Path;
+use std::process::Command;
+
+use proprio_hand::{VirtualHand, VirtualHandConfig};
+use proprio_sim::select_objects;
+use serde_json::Value;
+
+#[test]
+fn the_dynamixel_sdk_drives_the_virtual_hand() {
+    let mut cfg = VirtualHandConfig::new(Some(select_objects("cyl30").unwrap().remove(0)));
+    cfg.noise = false;
+    let hand = VirtualHand::spawn(cfg).unwrap();
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/sdk_client.py");
+    let run = Command::new(&python).arg(&script).arg(hand.path()).output();
+    let ci = std::env::var_os("CI").is_some_and(|v| !v.is_empty());
+    let skip = |why: String| {
+        if ci {
+            panic!(
+                "CI is set, so the Dynamixel SDK test must run: {why} (pip install dynamixel-sdk)"
+            );
+        }
+        eprintln!(
+            "note: skipping the Dynamixel SDK test: {why} (pip install dynamixel-sdk to run it)"
+        );
+    };
+    let o = match run {
+        Err(e) => return skip(format!("cannot run `{python}`: {e}")),
+        Ok(o) if o.status.code() == Some(3) => {
+            return skip(String::from_utf8_lossy(&o.stderr).trim().to_string())
+        }
+        Ok(o) => o,
+    };
+    assert!(
+        o.status.success(),
+        "sdk_client.py failed ({}): {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j: Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let int = |k: &str| j[k].as_i64().unwrap_or_else(|| panic!("{k} in {j}"));
+    for i in [1, 2] {
+        assert_eq!(int(&format!("ping_{i}")), 1020, "{j}");
+        assert_eq!(int(&format!("model_{i}")), 1020, "{j}");
+        assert_eq!(int(&format!("hardware_{i}")), 0, "{j}");
+        assert_eq!(int(&format!("torque_{i}")), 1, "{j}");
+        // The fingers followed the goal (200 counts closed), before touching the object: the
+        // present position lags it a little, the current is the springs' small load.
+        let goal = j["goal"][i - 1].as_i64().unwrap();
+        let pos = int(&format!("position_{i}"));
+        assert!(
+            (goal - pos).abs() <= 10,
+            "servo {i}: goal {goal}, position {pos}"
+        );
+        let cur = int(&format!("current_{i}"));
+        assert!(cur.abs() < 60, "servo {i}: current {cur}");
+        assert_eq!(int(&format!("current_off_{i}")), 0, "{j}");
+        assert!(
+            (j["bulk_position"][i - 1].as_i64().unwrap() - pos).abs() <= 3,
+            "{j}"
+        );
+        if let Some(fast) = j.get("fast_position") {
+            assert!((fast[i - 1].as_i64().unwrap() - pos).abs() <= 3, "{j}");
+        }
+    }
+    assert_eq!(j["start"], serde_json::json!([2048, 2048]), "{j}");
+    assert_eq!(j["broadcast"], serde_json::json!([1, 2]));
+    assert_eq!(j["ping_3_timeout"], Value::Bool(true));
+    // Access errors (7): a read-only field, and EEPROM with torque on.
+    assert_eq!(int("read_only_error"), 7);
+    assert_eq!(int("eeprom_error"), 7);
+    // The virtual servos saw the SDK's packets with good CRCs only.
+    assert_eq!(hand.servos().bad_crc_count(), 0);
+}
