@@ -1,13 +1,17 @@
-//! `proprio simulate`: kinesthetic episodes from the physics simulator (proprio-sim).
+//! `proprio simulate`: kinesthetic episodes from the physics simulator (proprio-sim);
+//! `proprio render`: pictures of a simulated episode.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use proprio_data::io::write_parquet;
+use proprio_data::io::{read_dataset, write_parquet};
 use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
-use proprio_sim::{select_objects, simulate as run_simulation, PlanSource, SimConfig, SimOptions};
+use proprio_sim::render::{find_episode, frame_steps, render_episode, EpisodeView};
+use proprio_sim::{
+    select_objects, simulate as run_simulation, ActionPlan, PlanSource, SimConfig, SimOptions,
+};
 
 /// Simulate episodes of the two-finger OpenHand Model-O grasping and manipulating objects
 #[derive(clap::Args, Debug, Clone)]
@@ -33,8 +37,17 @@ pub struct SimulateArgs {
     pub keep_drops: bool,
     /// Replay action plans from a CSV file (action_1, action_2 in rad per step, optional
     /// `episode` column; an OpenHand recording's actions are converted to radians)
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "plans")]
     pub actions: Option<PathBuf>,
+    /// Use K pre-defined random plans shared by all objects (episode k of an object runs plan
+    /// k mod K), as the paper's pre-defined action sequences; default: a new random plan per
+    /// episode
+    #[arg(long, value_name = "K")]
+    pub plans: Option<usize>,
+    /// Seed of the pre-defined plans of --plans (independent of --seed, so that a test set
+    /// simulated with another --seed shares them)
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub plan_seed: u64,
     /// Simulator parameters (TOML) overriding the documented defaults
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -49,9 +62,13 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         None => SimConfig::default(),
     };
     let objects = select_objects(&args.objects)?;
-    let plans = match &args.actions {
-        Some(p) => PlanSource::Replay(plans_from_csv(p, recorded_action_scale(&cfg))?),
-        None => PlanSource::Random,
+    let plans = match (&args.actions, args.plans) {
+        (Some(p), _) => PlanSource::Replay(plans_from_csv(p, recorded_action_scale(&cfg))?),
+        (None, Some(0)) => anyhow::bail!("--plans must be at least 1"),
+        (None, Some(k)) => {
+            PlanSource::Replay(ActionPlan::fixed_set(&cfg, k, args.steps, args.plan_seed))
+        }
+        (None, None) => PlanSource::Random,
     };
     let opts = SimOptions {
         episodes: args.episodes,
@@ -88,6 +105,81 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         summary.drops_kept,
         summary.failed_grasps,
         summary.no_grasp,
+    );
+    Ok(())
+}
+
+/// Draw a simulated episode: the hand, its tendons and the object at evenly spaced steps
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// Simulated dataset (written by `proprio simulate`; it stores the ground truth drawn)
+    #[arg(long, value_name = "FILE")]
+    pub data: PathBuf,
+    /// Episode id (e.g. `duck/00003`) or index in the file
+    #[arg(long, value_name = "ID")]
+    pub episode: String,
+    /// Picture to write (.png or .svg)
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Number of frames, evenly spaced from the first state to the last
+    #[arg(long, default_value_t = 6, value_name = "N")]
+    pub frames: usize,
+    /// Objects the episodes' labels name, when not built in (a JSON outline file, or a list as
+    /// for `simulate`)
+    #[arg(long, value_name = "LIST")]
+    pub objects: Option<String>,
+    /// Simulator parameters (TOML) the data was simulated with, for the hand's geometry
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+pub fn render(args: &RenderArgs) -> anyhow::Result<()> {
+    if args.frames == 0 {
+        anyhow::bail!("--frames must be at least 1");
+    }
+    let cfg = match &args.config {
+        Some(p) => SimConfig::from_file(p)?,
+        None => SimConfig::default(),
+    };
+    let ds = read_dataset(&args.data, &Default::default())
+        .with_context(|| format!("reading {}", args.data.display()))?;
+    let index = find_episode(&ds, &args.episode).with_context(|| {
+        format!(
+            "{}: no episode `{}` ({} episodes{})",
+            args.data.display(),
+            args.episode,
+            ds.len(),
+            ds.episodes
+                .first()
+                .map(|e| format!(", e.g. `{}`", e.id))
+                .unwrap_or_default()
+        )
+    })?;
+    let label = &ds.episodes[index].label;
+    let object = match &args.objects {
+        Some(sel) => Some(
+            select_objects(sel)?
+                .into_iter()
+                .find(|o| &o.name == label)
+                .with_context(|| format!("--objects {sel} has no object named `{label}`"))?,
+        ),
+        None => None,
+    };
+    let view = EpisodeView::from_dataset(&ds, index, object)?;
+    if view.object.is_none() {
+        eprintln!(
+            "warning: `{label}` is not a built-in object: drawn as a marker (give its outline with --objects FILE.json)"
+        );
+    }
+    let steps = frame_steps(view.states.len(), args.frames);
+    render_episode(&cfg, &view, &steps, &args.out)?;
+    println!(
+        "wrote {}: episode {} ({}), {} frames at steps {:?}",
+        args.out.display(),
+        view.id,
+        view.label,
+        steps.len(),
+        steps
     );
     Ok(())
 }

@@ -4,6 +4,7 @@
 
 mod args;
 mod cmd_hand;
+mod cmd_reproduce;
 mod cmd_sim;
 mod commands;
 mod progress;
@@ -103,6 +104,16 @@ enum Command {
     },
     /// Simulate kinesthetic episodes of the hand with the physics simulator
     Simulate(cmd_sim::SimulateArgs),
+    /// Draw a simulated episode: the hand, tendons and object over a strip of frames
+    Render(cmd_sim::RenderArgs),
+    /// Emulate the hand's two servos on a pseudo-terminal, moved by the physics simulator
+    VirtualHand(cmd_hand::VirtualHandArgs),
+    /// Recognize the object in a hand live: grasp, run an action plan, stop when certain
+    Live(cmd_hand::LiveArgs),
+    /// Record labelled episodes on a hand: grasp, plan, release, reset; repeat
+    Record(cmd_hand::RecordArgs),
+    /// Rerun the paper's experiments (tables, figures) and write a report
+    Reproduce(cmd_reproduce::ReproduceArgs),
     /// Recognize step by step, as the hand would in real time: one line per step
     Recognize {
         /// Model file
@@ -169,6 +180,11 @@ fn main() -> ExitCode {
             &columns,
         ),
         Command::Simulate(args) => cmd_sim::simulate(&args),
+        Command::Render(args) => cmd_sim::render(&args),
+        Command::VirtualHand(args) => cmd_hand::finish(cmd_hand::virtual_hand(&args)),
+        Command::Live(args) => cmd_hand::finish(cmd_hand::live(&args)),
+        Command::Record(args) => cmd_hand::finish(cmd_hand::record(&args)),
+        Command::Reproduce(args) => cmd_reproduce::run(&args),
         Command::Recognize {
             model,
             data,

@@ -1,0 +1,494 @@
+//! `proprio virtual-hand`, `live` and `record` end to end, as a user runs them in two terminals:
+//! the virtual hand serves its pseudo-terminal, the client commands talk to it through the
+//! link it makes.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use proprio_data::io::read_parquet;
+use proprio_hand::servo::addr;
+use proprio_hand::session::PlanSource;
+use proprio_hand::{Bus, BusConfig, DxlBus};
+use proprio_models::RandomForest;
+use proprio_recognition::{train, Bundle, PipelineConfig, Source, WindowFeatures};
+use proprio_sim::{select_objects, simulate, SimOptions};
+
+fn proprio() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_proprio"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Files shared by the tests: a model trained on simulated episodes of two round objects
+/// (11.5 and 50 mm across) under one fixed plan, the plan as CSV, and a simulator override that
+/// places the virtual hand's object at the centre of the training poses.
+struct Fixture {
+    _dir: tempfile::TempDir,
+    model: PathBuf,
+    plan: PathBuf,
+    centred: PathBuf,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = PlanSource::Random { steps: 60, seed: 3 }.plan(0);
+        let plan_path = dir.path().join("plan.csv");
+        let mut csv = String::from("action_1,action_2\n");
+        for a in &plan.actions {
+            csv.push_str(&format!("{},{}\n", a[0], a[1]));
+        }
+        std::fs::write(&plan_path, csv).unwrap();
+        let objects = select_objects("circular-32,circular-140").unwrap();
+        let opts = SimOptions {
+            episodes: 16,
+            steps: 60,
+            seed: 7,
+            plans: proprio_sim::PlanSource::Replay(vec![plan]),
+            ..SimOptions::default()
+        };
+        let (ds, _) =
+            simulate(&proprio_sim::SimConfig::default(), &objects, &opts, &|| {}).unwrap();
+        let cfg = PipelineConfig {
+            window: 30,
+            stride: 2,
+            window_features: WindowFeatures::Raw,
+            ..PipelineConfig::default()
+        };
+        let rf = RandomForest::params().n_trees(50).check().unwrap();
+        let (recognizer, summary) = train(&ds, &cfg, &rf).unwrap();
+        let model = dir.path().join("round.proprio");
+        Bundle {
+            recognizer,
+            source: Source::default(),
+            summary,
+        }
+        .save(&model)
+        .unwrap();
+        let centred = dir.path().join("centred.toml");
+        std::fs::write(&centred, "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\n").unwrap();
+        Fixture {
+            _dir: dir,
+            model,
+            plan: plan_path,
+            centred,
+        }
+    })
+}
+
+/// A running `proprio virtual-hand`, its stdout lines arriving on a channel; stopped with
+/// SIGTERM when dropped.
+struct VirtualHandProcess {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    link: PathBuf,
+}
+
+impl VirtualHandProcess {
+    fn start(dir: &Path, args: &[&str]) -> Self {
+        let link = dir.join("openhand");
+        let mut child = proprio()
+            .arg("virtual-hand")
+            .args(args)
+            .arg("--link")
+            .arg(&link)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = child.stdout.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let first = lines
+            .recv_timeout(Duration::from_secs(20))
+            .expect("the virtual hand prints its port");
+        let port = first.strip_prefix("port: ").expect(&first);
+        assert!(port.starts_with("/dev/pts/"), "{first}");
+        assert_eq!(std::fs::read_link(&link).unwrap(), Path::new(port));
+        VirtualHandProcess { child, lines, link }
+    }
+
+    fn port(&self) -> &str {
+        self.link.to_str().unwrap()
+    }
+
+    /// Reads torque enable of both servos over the bus, as a third client.
+    fn torques(&self) -> Vec<u8> {
+        let mut bus = DxlBus::open(&self.link, 57600, BusConfig::default()).unwrap();
+        [1, 2]
+            .iter()
+            .map(|&id| bus.read(id, addr::TORQUE_ENABLE, 1).unwrap().data[0])
+            .collect()
+    }
+
+    /// SIGTERM; waits for a clean exit and returns its remaining output.
+    fn stop(mut self) -> Vec<String> {
+        signal(&self.child, "TERM");
+        let status = self.child.wait().unwrap();
+        assert!(status.success(), "virtual-hand exited with {status}");
+        assert!(!self.link.exists(), "the link is removed on exit");
+        let mut rest = Vec::new();
+        while let Ok(l) = self.lines.recv_timeout(Duration::from_secs(2)) {
+            rest.push(l);
+        }
+        rest
+    }
+}
+
+impl Drop for VirtualHandProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(child.id().to_string())
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{sig}");
+}
+
+#[test]
+fn help_lists_the_hand_commands() {
+    let o = proprio().arg("--help").output().unwrap();
+    let s = stdout(&o);
+    for cmd in ["virtual-hand", "live", "record"] {
+        assert!(s.contains(cmd), "{cmd} missing from --help");
+    }
+    let o = proprio().args(["live", "--help"]).output().unwrap();
+    let s = stdout(&o);
+    for flag in [
+        "--port",
+        "--model",
+        "--plan",
+        "--threshold",
+        "--save",
+        "--load-limit",
+    ] {
+        assert!(s.contains(flag), "{flag} missing from live --help");
+    }
+}
+
+#[test]
+fn live_recognizes_the_object_in_the_virtual_hand_and_saves_the_episode() {
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let hand = VirtualHandProcess::start(
+        dir.path(),
+        &[
+            "--object",
+            "circular-140",
+            "--seed",
+            "1",
+            "--config",
+            f.centred.to_str().unwrap(),
+        ],
+    );
+    let save = dir.path().join("live.parquet");
+    let t0 = Instant::now();
+    let o = proprio()
+        .args(["live", "--port", hand.port(), "--model"])
+        .arg(&f.model)
+        .arg("--plan")
+        .arg(&f.plan)
+        .args([
+            "--threshold",
+            "0.85",
+            "--min-windows",
+            "10",
+            "--label",
+            "circular-140",
+        ])
+        .arg("--save")
+        .arg(&save)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    eprintln!("live took {:.1} s:\n{err}", t0.elapsed().as_secs_f64());
+    // Not a terminal: one CSV line per step, the prediction from the first whole window on.
+    let out = stdout(&o);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "step,predicted,certainty,windows");
+    assert_eq!(lines[1], "0,,,0");
+    assert!(lines[30].starts_with("29,circular"), "{}", lines[30]);
+    let last: Vec<&str> = lines.last().unwrap().split(',').collect();
+    assert_eq!(last[1], "circular-140", "{out}");
+    assert!(err.contains("result: circular-140 with certainty"), "{err}");
+    assert!(
+        err.contains("timing: ") && err.contains("missed deadlines"),
+        "{err}"
+    );
+    // The episode, saved as Parquet: one per step, angles, torques and actions.
+    let ds = read_parquet(&save, &Default::default()).unwrap();
+    assert_eq!(ds.len(), 1);
+    let ep = &ds.episodes[0];
+    assert_eq!(ep.len(), lines.len() - 1);
+    assert_eq!(ep.label, "circular-140");
+    assert_eq!(ep.get("predicted"), Some("circular-140"));
+    assert_eq!(ds.channels.len(), 6);
+    // The hand was opened and its torque switched off.
+    assert_eq!(hand.torques(), [0, 0]);
+    let events = hand.stop();
+    assert!(
+        events.iter().any(|l| l.starts_with("stopped after")),
+        "{events:?}"
+    );
+}
+
+/// The options that run the control loops at twice their rates, for a virtual hand at
+/// `--speed 2`: every step is still 100 ms of simulated time.
+const FAST: [&str; 12] = [
+    "--rate",
+    "20",
+    "--close-speed",
+    "1.6",
+    "--close-timeout",
+    "2",
+    "--retighten",
+    "0.75",
+    "--settle",
+    "0.75",
+    "--timeout-ms",
+    "20",
+];
+
+fn record(port: &str, label: &str, episodes: &str, out: &Path) -> Output {
+    proprio()
+        .args([
+            "record",
+            "--port",
+            port,
+            "--label",
+            label,
+            "--episodes",
+            episodes,
+        ])
+        .args(["--steps", "20", "--reset-wait", "0.5", "--out"])
+        .arg(out)
+        .args(FAST)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn record_writes_episodes_that_train_accepts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec.parquet");
+    // Two objects, one after the other into the same file, appending.
+    for (object, sessions) in [("cyl30", ["2", "1"]), ("sqr", ["2", "0"])] {
+        let hd = tempfile::tempdir().unwrap();
+        let hand = VirtualHandProcess::start(
+            hd.path(),
+            &["--object", object, "--speed", "2", "--reset-delay", "0.2"],
+        );
+        for n in sessions.iter().filter(|n| **n != "0") {
+            let o = record(hand.port(), object, n, &out);
+            assert!(o.status.success(), "{}", stderr(&o));
+            let s = stdout(&o);
+            assert!(s.contains(&format!("saved {object}/0000")), "{s}");
+            assert!(s.contains("timing: "), "{s}");
+        }
+        assert_eq!(hand.torques(), [0, 0]);
+        if object == "sqr" {
+            // A file with other channels is not appended to.
+            let other = dir.path().join("other.parquet");
+            let bad = proprio_data::Dataset::new(
+                vec![proprio_data::Channel::new("x", proprio_data::Role::Signal)],
+                vec![proprio_data::Episode::new("e", "a", 1, vec![1.0])],
+            )
+            .unwrap();
+            proprio_data::io::write_parquet(&bad, &other).unwrap();
+            let o = record(hand.port(), object, "1", &other);
+            assert_eq!(o.status.code(), Some(1));
+            let e = stderr(&o);
+            assert!(e.contains("holds channels x (signal)"), "{e}");
+        }
+        hand.stop();
+    }
+    let ds = read_parquet(&out, &Default::default()).unwrap();
+    let ids: Vec<&str> = ds.episodes.iter().map(|e| e.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "cyl30/00000",
+            "cyl30/00001",
+            "cyl30/00002",
+            "sqr/00000",
+            "sqr/00001"
+        ]
+    );
+    assert_eq!(ds.classes, ["cyl30", "sqr"]);
+    // `proprio train` takes the recording as it is (roles and labels are in the file).
+    let model = dir.path().join("m.proprio");
+    let o = proprio()
+        .args(["train", "--data"])
+        .arg(&out)
+        .args(["--window", "10", "--trees", "10", "--out"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(model.exists());
+}
+
+/// Waits for `n` lines on a child's stdout (collected on a thread).
+fn lines_of(child: &mut Child) -> mpsc::Receiver<String> {
+    let out = child.stdout.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+#[test]
+fn ctrl_c_stops_live_and_record_with_torque_off() {
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let hand = VirtualHandProcess::start(dir.path(), &["--object", "cyl30", "--speed", "2"]);
+    // live: Ctrl-C in the middle of the plan.
+    let mut child = proprio()
+        .args(["live", "--port", hand.port(), "--model"])
+        .arg(&f.model)
+        .args(["--steps", "300", "--threshold", "1"])
+        .args(FAST)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines_of(&mut child);
+    for _ in 0..12 {
+        rx.recv_timeout(Duration::from_secs(20))
+            .expect("step lines");
+    }
+    signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted") && err.contains("torque switched off"),
+        "{err}"
+    );
+    assert!(err.contains("timing: "), "{err}");
+    assert_eq!(hand.torques(), [0, 0]);
+
+    // record: Ctrl-C during the second episode keeps the first.
+    let out = dir.path().join("rec.parquet");
+    let mut child = proprio()
+        .args([
+            "record",
+            "--port",
+            hand.port(),
+            "--label",
+            "cyl30",
+            "--episodes",
+            "5",
+        ])
+        .args(["--steps", "40", "--reset-wait", "0.5", "--out"])
+        .arg(&out)
+        .args(FAST)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines_of(&mut child);
+    let t0 = Instant::now();
+    loop {
+        let l = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("record output");
+        if l.starts_with("episode 2/5: grasping") {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("the 1 episodes recorded are saved"), "{err}");
+    assert_eq!(hand.torques(), [0, 0]);
+    let ds = read_parquet(&out, &Default::default()).unwrap();
+    assert_eq!(ds.len(), 1);
+    hand.stop();
+}
+
+#[test]
+fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    // Servo 2 reports overload 4 s (simulated) after torque on: during the plan.
+    let hand = VirtualHandProcess::start(
+        dir.path(),
+        &[
+            "--object",
+            "cyl30",
+            "--speed",
+            "2",
+            "--faults",
+            "overload=2@4",
+        ],
+    );
+    let save = dir.path().join("partial.parquet");
+    let o = proprio()
+        .args(["live", "--port", hand.port(), "--model"])
+        .arg(&f.model)
+        .args(["--steps", "300", "--threshold", "1", "--save"])
+        .arg(&save)
+        .args(FAST)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("servo 2") && err.contains("overload") && err.contains("torque off"),
+        "{err}"
+    );
+    // The states before the fault are saved.
+    let ds = read_parquet(&save, &Default::default()).unwrap();
+    assert_eq!(ds.episodes[0].get("end_reason"), Some("fault"));
+    assert!(ds.episodes[0].len() > 5);
+    assert_eq!(hand.torques(), [0, 0]);
+    hand.stop();
+    // No hand on the port at all: a clear error, no hang.
+    let o = proprio()
+        .args(["live", "--port", "/dev/nonexistent-tty", "--model"])
+        .arg(&f.model)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("cannot open serial port `/dev/nonexistent-tty`"),
+        "{}",
+        stderr(&o)
+    );
+}
