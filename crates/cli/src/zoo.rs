@@ -1,5 +1,6 @@
-//! The classifiers this build knows: how to make a trainer from the command line, and how to
-//! read each kind back from a model file.
+//! The classifiers on the command line: their flags and how to make a trainer from them. The
+//! kinds themselves, their paper defaults and the decoders of model files are
+//! `proprio_experiments::zoo`'s.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -7,7 +8,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm, Trainer};
 use proprio_neural::{Network, NeuralParams};
-use proprio_recognition::Decoder;
+pub use proprio_experiments::zoo::decoders;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModelKind {
@@ -78,15 +79,25 @@ pub struct ModelArgs {
     pub log: Option<PathBuf>,
 }
 
+impl From<ModelKind> for proprio_experiments::ModelKind {
+    fn from(k: ModelKind) -> Self {
+        match k {
+            ModelKind::Rf => Self::Rf,
+            ModelKind::Svm => Self::Svm,
+            ModelKind::Fcnn => Self::Fcnn,
+            ModelKind::Lstm => Self::Lstm,
+            ModelKind::Tcn => Self::Tcn,
+        }
+    }
+}
+
 impl ModelArgs {
     /// Sequence models read a window in time order: statistics are no sequence.
     pub fn check_pipeline(&self, cfg: &proprio_recognition::PipelineConfig) -> anyhow::Result<()> {
-        if matches!(self.model, ModelKind::Lstm | ModelKind::Tcn)
-            && !cfg.window_features.is_sequence()
-        {
+        let kind = proprio_experiments::ModelKind::from(self.model);
+        if kind.reads_sequences() && !cfg.window_features.is_sequence() {
             anyhow::bail!(
-                "--model {} reads windows as sequences: use --window-features raw (statistics suit rf, svm and fcnn)",
-                self.model.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
+                "--model {kind} reads windows as sequences: use --window-features raw (statistics suit rf, svm and fcnn)"
             );
         }
         Ok(())
@@ -156,9 +167,4 @@ impl ModelArgs {
             }
         })
     }
-}
-
-/// Decoders of every model kind this build can read.
-pub fn decoders() -> Vec<Decoder> {
-    vec![proprio_models::decode, proprio_neural::decode]
 }

@@ -75,8 +75,8 @@ fn every_experiment_reports_resumes_and_repeats() {
         );
     }
     assert!(
-        md.contains("Torques and angles (4)") && md.contains("(94.9, "),
-        "Table I with the paper's TCN/RF figures"
+        md.contains("Torques and angles (4)") && md.contains("(93.9, "),
+        "Table I with the paper's RF figure beside ours:\n{md}"
     );
     // Every figure the report names exists and is a PNG.
     let mut figures = 0;

@@ -4,7 +4,7 @@
 use proprio_data::{Channel, Dataset, Episode, Role, Windows};
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
 use proprio_recognition::{
-    evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference, Source,
+    episode_scores, evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference, Source,
 };
 
 /// Softmax over negative squared distances to the class means.
@@ -219,6 +219,33 @@ fn streaming_gives_the_same_probabilities_as_offline_windows() {
     let last = outputs.last().unwrap();
     assert_eq!(ev.episodes[0].predicted, last.prediction);
     assert!((ev.episodes[0].certainty - last.certainty).abs() < 1e-12);
+}
+
+/// Every window of every episode, scored as the live hand would score it, even for episodes
+/// whose label the model never saw (the generalization objects); too short episodes get none.
+#[test]
+fn episode_scores_are_the_streaming_probabilities_for_any_label() {
+    let (rec, _) = train(&dataset(6, 40), &config(), &CentroidTrainer).unwrap();
+    let mut test = dataset(1, 30);
+    test.episodes[1].label = "duck".into();
+    test.episodes[0].values.truncate(4 * 5);
+    let scores = episode_scores(&rec, &test).unwrap();
+    assert_eq!(scores.len(), 2);
+    assert_eq!(scores[0].windows(2), 0, "5 states, window 10");
+    let s = &scores[1];
+    assert_eq!((s.label.as_str(), s.windows(2)), ("duck", 21));
+    let ep = &test.episodes[1];
+    let map = rec.preprocessor.channel_map(&test.channels).unwrap();
+    let mut stream = rec.stream();
+    let mut k = 0;
+    for t in 0..ep.len() {
+        let state: Vec<f64> = map.iter().map(|&i| ep.state(t)[i]).collect();
+        if let Some(o) = stream.push(&state).unwrap() {
+            assert_eq!(o.probabilities, s.window(k, 2), "window {k}");
+            k += 1;
+        }
+    }
+    assert_eq!(k, 21);
 }
 
 #[test]
