@@ -33,6 +33,12 @@ fn simulate(dir: &Path, name: &str, episodes: usize, seed: u64) -> PathBuf {
         &seed.to_string(),
         "--sessions",
         "2",
+        // The paper's protocol (§IV-A): every episode runs the same pre-defined action sequence
+        // (`--plans 1`, plan seed 0 for both sets), not a fresh random plan per episode.
+        "--plans",
+        "1",
+        "--plan-seed",
+        "0",
         "--out",
         out.to_str().unwrap(),
     ]);
