@@ -36,6 +36,10 @@ pub struct ReproduceArgs {
     /// Simulated test episodes per object (paper: 108, --quick: 12)
     #[arg(long, value_name = "N")]
     pub test_episodes: Option<usize>,
+    /// Pre-defined action plans shared by all objects (default 1, the paper's one pre-defined sequence);
+    /// 0: a new random plan for every episode
+    #[arg(long, value_name = "K")]
+    pub plans: Option<usize>,
     /// The real OpenHand recordings (experiment 10; skipped when the file is missing)
     #[arg(long, value_name = "FILE", default_value = OPENHAND)]
     pub openhand: PathBuf,
@@ -62,6 +66,9 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     }
     if let Some(n) = args.test_episodes {
         p.test_episodes = n;
+    }
+    if let Some(k) = args.plans {
+        p.plans = (k > 0).then_some(k);
     }
     let openhand = if args.openhand.exists() {
         Some(args.openhand.clone())
@@ -90,5 +97,47 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         summary.experiments.len(),
         summary.wall_s
     );
+    Ok(())
+}
+
+/// The method end to end on simulated data (no outside data needed)
+#[derive(clap::Args, Debug, Clone)]
+pub struct DemoArgs {
+    /// Folder for the simulated data and the model file
+    #[arg(long, default_value = "proprio-demo", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Seed of the simulation and of the fit
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+    /// Simulated training episodes per object
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    pub train_episodes: usize,
+    /// Simulated test episodes per object
+    #[arg(long, default_value_t = 5, value_name = "N")]
+    pub test_episodes: usize,
+    /// Window length w
+    #[arg(long, default_value_t = 50, value_name = "W")]
+    pub window: usize,
+    /// Classifier: rf, svm, fcnn, lstm, tcn
+    #[arg(long, default_value = "rf", value_name = "MODEL")]
+    pub model: proprio_experiments::ModelKind,
+}
+
+pub fn demo(args: &DemoArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.train_episodes >= 2 && args.test_episodes >= 1,
+        "--train-episodes must be at least 2 and --test-episodes at least 1"
+    );
+    anyhow::ensure!(
+        (1..=101).contains(&args.window),
+        "--window must lie in 1..=101 (the states of a 100-step episode)"
+    );
+    let mut o = proprio_experiments::DemoOptions::new(&args.out);
+    o.seed = args.seed;
+    o.train_episodes = args.train_episodes;
+    o.test_episodes = args.test_episodes;
+    o.window = args.window;
+    o.model = args.model;
+    proprio_experiments::demo(&o, &mut std::io::stdout())?;
     Ok(())
 }

@@ -114,6 +114,8 @@ enum Command {
     Record(cmd_hand::RecordArgs),
     /// Rerun the paper's experiments (tables, figures) and write a report
     Reproduce(cmd_reproduce::ReproduceArgs),
+    /// Simulate a small data set, train, evaluate with the vote, recognize step by step
+    Demo(cmd_reproduce::DemoArgs),
     /// Recognize step by step, as the hand would in real time: one line per step
     Recognize {
         /// Model file
@@ -185,6 +187,7 @@ fn main() -> ExitCode {
         Command::Live(args) => cmd_hand::finish(cmd_hand::live(&args)),
         Command::Record(args) => cmd_hand::finish(cmd_hand::record(&args)),
         Command::Reproduce(args) => cmd_reproduce::run(&args),
+        Command::Demo(args) => cmd_reproduce::demo(&args),
         Command::Recognize {
             model,
             data,

@@ -810,6 +810,31 @@ fn snapshots(r: &Runner, p: &Protocol, figures: &Path, rep: &mut ExperimentRepor
             let tt = (step + 1).saturating_sub(VOTE_W).max(1);
             score::vote_after(e, n, tt)[k]
         };
+        // The hand and the object over the same episode (the simulator stores its ground
+        // truth beside the signals, so the frames show what the vote was listening to).
+        let data = r.data()?;
+        if let Some(i) = proprio_sim::render::find_episode(&data.test, &e.id) {
+            let view = proprio_sim::render::EpisodeView::from_dataset(
+                &data.test,
+                i,
+                proprio_sim::render::builtin_object(obj),
+            )?;
+            let frames = proprio_sim::render::frame_steps(view.states.len(), 5);
+            let file = format!("snapshot_{obj}_frames.png");
+            proprio_sim::render::render_episode(
+                &proprio_sim::SimConfig::default(),
+                &view,
+                &frames,
+                &figures.join(&file),
+            )?;
+            rep.figures.push(FigureRef {
+                file: format!("figures/{file}"),
+                caption: format!(
+                    "The hand, its tendons and the object over `{}` at steps {frames:?}.",
+                    e.id
+                ),
+            });
+        }
         let pp = paper::snapshot_certainty(obj);
         let mut row = vec![obj.to_string(), e.id.clone()];
         for (i, step) in [80usize, 90, 100].into_iter().enumerate() {

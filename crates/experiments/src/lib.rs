@@ -25,6 +25,7 @@
 //! println!("{}", summary.report.display());
 //! ```
 
+pub mod demo;
 pub mod experiments;
 pub mod paper;
 pub mod protocol;
@@ -38,6 +39,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+pub use demo::{demo, DemoOptions, DemoSummary};
 pub use experiments::Experiment;
 pub use protocol::Protocol;
 pub use report::{ExperimentReport, Provenance};

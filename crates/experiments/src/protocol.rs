@@ -18,6 +18,10 @@ pub struct Protocol {
     pub generalization_episodes: usize,
     /// Actions per episode (paper: 100 at 10 Hz, so 101 states).
     pub steps: usize,
+    /// Pre-defined action plans shared by every object and by the test sets (paper §IV-A:
+    /// "a set of pre-defined actions"; episode `k` of an object runs plan `k mod K`). `None`:
+    /// a fresh random plan for every episode.
+    pub plans: Option<usize>,
     /// Recording sessions of the simulated data (offsets and gains the reference removes).
     pub sessions: usize,
     /// Retrainings per point of the fraction and window-length curves (paper: 20).
@@ -48,6 +52,11 @@ pub struct Protocol {
     pub real_stride: usize,
 }
 
+/// Number of pre-defined action plans: one, the paper's "set of pre-defined actions" (§IV-A)
+/// run in every episode. With a new random plan per episode the simulator's signals carry no
+/// shape a forest can learn from this little data (crates/sim/README.md measures it).
+const PLANS: Option<usize> = Some(1);
+
 impl Protocol {
     /// The paper's protocol: 5,010 training and 860 test episodes, 20 repeats, 100 epochs.
     pub fn paper() -> Protocol {
@@ -75,6 +84,7 @@ impl Protocol {
             real_models: ModelKind::ALL.to_vec(),
             real_folds: 7,
             real_stride: 10,
+            plans: PLANS,
         }
     }
 
@@ -109,6 +119,7 @@ impl Protocol {
             real_models: vec![ModelKind::Rf, ModelKind::Fcnn],
             real_folds: 7,
             real_stride: 50,
+            plans: PLANS,
         }
     }
 
@@ -146,6 +157,7 @@ impl Protocol {
             "window lengths must lie in 1..={} (the states of an episode)",
             self.steps + 1
         );
+        anyhow::ensure!(self.plans != Some(0), "need at least 1 action plan");
         anyhow::ensure!(
             self.real_folds >= 2,
             "need at least 2 folds on the real recordings"

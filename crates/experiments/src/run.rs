@@ -231,6 +231,7 @@ impl Runner {
         let p = &self.opts.protocol;
         let cfg = proprio_sim::SimConfig::default();
         let t0 = Instant::now();
+        let s0 = self.opts.seed;
         let mut simulated = false;
         let mut sim = |name: &str,
                        objects: Vec<proprio_sim::ObjectSpec>,
@@ -248,11 +249,20 @@ impl Runner {
                 "{name}: {} objects × {episodes} episodes",
                 objects.len()
             ));
+            // The plans depend on the run's seed only: the test sets replay the training
+            // set's plans, as on the real rig.
+            let plans = match p.plans {
+                Some(k) => proprio_sim::PlanSource::Replay(proprio_sim::ActionPlan::fixed_set(
+                    &cfg, k, p.steps, s0,
+                )),
+                None => proprio_sim::PlanSource::Random,
+            };
             let opts = proprio_sim::SimOptions {
                 episodes,
                 steps: p.steps,
                 seed,
                 sessions: p.sessions,
+                plans,
                 ..Default::default()
             };
             let (ds, _) = proprio_sim::simulate(&cfg, &objects, &opts, &|| {})
