@@ -407,8 +407,9 @@ pub struct LiveArgs {
     /// episodes or episodes from `proprio record`
     #[arg(long, value_name = "FILE")]
     pub model: PathBuf,
-    /// Action plan CSV (action_1, action_2 in rad per step; first plan of the file); default:
-    /// random primitives of ±1° per step
+    /// Action plan: a CSV file (action_1, action_2 in rad per step) or a Parquet dataset (the
+    /// actions of its episodes, e.g. `proprio simulate --plans 1`); the file's first plan.
+    /// Default: random primitives of ±1° per step
     #[arg(long, value_name = "FILE")]
     pub plan: Option<PathBuf>,
     /// Stop once the vote's certainty reaches P (1 or more: run the whole plan)
@@ -660,7 +661,8 @@ pub struct RecordArgs {
     /// Dataset to append to (Parquet; created if missing, rewritten atomically after each episode)
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
-    /// Action plans CSV (episode k runs plan k mod count); default: random primitives
+    /// Action plans: CSV, or a Parquet dataset's episodes (episode k runs plan k mod count);
+    /// default: random primitives
     #[arg(long, value_name = "FILE")]
     pub plan: Option<PathBuf>,
     /// Actions per episode (random plans; a file's plans are cut to it)

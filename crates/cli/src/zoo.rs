@@ -6,9 +6,9 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+pub use proprio_experiments::zoo::decoders;
 use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm, Trainer};
 use proprio_neural::{Network, NeuralParams};
-pub use proprio_experiments::zoo::decoders;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModelKind {

@@ -258,7 +258,8 @@ fn live_recognizes_the_object_in_the_virtual_hand_and_saves_the_episode() {
 }
 
 /// The options that run the control loops at twice their rates, for a virtual hand at
-/// `--speed 2`: every step is still 100 ms of simulated time.
+/// `--speed 2`: every step is still 100 ms of simulated time. The reply timeout is generous:
+/// on a loaded machine the virtual hand's process may wait tens of ms to be scheduled.
 const FAST: [&str; 12] = [
     "--rate",
     "20",
@@ -271,7 +272,7 @@ const FAST: [&str; 12] = [
     "--settle",
     "0.75",
     "--timeout-ms",
-    "20",
+    "100",
 ];
 
 fn record(port: &str, label: &str, episodes: &str, out: &Path) -> Output {
@@ -446,7 +447,8 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
 fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
-    // Servo 2 reports overload 4 s (simulated) after torque on: during the plan.
+    // Servo 2 reports overload 8 s (simulated) after torque on: during the plan (the grasp,
+    // re-tightening and settling take 4.5 to 7 s).
     let hand = VirtualHandProcess::start(
         dir.path(),
         &[
@@ -455,7 +457,7 @@ fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
             "--speed",
             "2",
             "--faults",
-            "overload=2@4",
+            "overload=2@8",
         ],
     );
     let save = dir.path().join("partial.parquet");

@@ -171,7 +171,10 @@ pub fn run_live<H: Hand + ?Sized>(
     };
     report.release_error = release(hand, open, opts.release_timeout).err();
     report.end = run.end;
-    report.error = run.error.or(stream_error);
+    report.error = run.error.or(stream_error).or_else(|| {
+        // Ctrl-C ends the loop without an error of the hand; the caller still needs to know.
+        (run.end == EndReason::Interrupted).then_some(SessionError::Interrupted)
+    });
     report.timing = run.timing;
     report.clipped = run.clipped;
     let mut ep = Episode::new(

@@ -617,8 +617,16 @@ pub enum PlanSource {
 }
 
 impl PlanSource {
-    /// Reads plans from a CSV file.
+    /// Reads plans from a CSV file, or from a Parquet dataset (`.parquet`: the actions of each
+    /// episode, e.g. of `proprio simulate --plans K` or `proprio record`, one plan per distinct
+    /// `plan` metadata value, else per episode).
     pub fn from_csv(path: &std::path::Path, steps: Option<usize>) -> Result<Self, SessionError> {
+        if path.extension().and_then(|e| e.to_str()) == Some("parquet") {
+            return Ok(PlanSource::File {
+                plans: plans_from_dataset(path)?,
+                steps,
+            });
+        }
         let cfg = SimConfig::default();
         let plans = plans_from_csv(path, recorded_action_scale(&cfg))
             .map_err(|e| SessionError::Invalid(e.to_string()))?;
@@ -648,6 +656,47 @@ impl PlanSource {
             }
         }
     }
+}
+
+/// The action plans of a dataset's episodes: the action channels of every state but the last
+/// (which carries no action), in rad per step.
+fn plans_from_dataset(path: &std::path::Path) -> Result<Vec<ActionPlan>, SessionError> {
+    let ds = proprio_data::io::read_parquet(path, &Default::default())?;
+    let cols: Vec<usize> = ds
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.role == Role::Action)
+        .map(|(i, _)| i)
+        .collect();
+    if cols.len() != 2 {
+        return Err(SessionError::Invalid(format!(
+            "{}: a plan needs two action channels; the dataset has {}",
+            path.display(),
+            cols.len()
+        )));
+    }
+    let mut plans: Vec<ActionPlan> = Vec::new();
+    for ep in &ds.episodes {
+        let name = ep.get("plan").unwrap_or(&ep.id).to_string();
+        if ep.len() < 2 || plans.iter().any(|p| p.name == name) {
+            continue;
+        }
+        let actions = (0..ep.len() - 1)
+            .map(|t| {
+                let s = ep.state(t);
+                [s[cols[0]], s[cols[1]]]
+            })
+            .collect();
+        plans.push(ActionPlan { name, actions });
+    }
+    if plans.is_empty() {
+        return Err(SessionError::Invalid(format!(
+            "{}: no episode of two states or more to take a plan from",
+            path.display()
+        )));
+    }
+    Ok(plans)
 }
 
 #[cfg(test)]
@@ -683,5 +732,33 @@ mod tests {
         assert_eq!(p.plan(0), p.plan(0));
         assert_ne!(p.plan(0).actions, p.plan(1).actions);
         assert_eq!(p.plan(2).actions.len(), 30);
+    }
+
+    #[test]
+    fn plans_come_from_a_datasets_actions() {
+        use proprio_data::{Dataset, Episode};
+        let channels = session_channels(&["j1".to_string(), "j2".to_string()]);
+        // Two episodes of plan `a` (one plan), one of plan `b`; rows: angles, torques, actions.
+        let row = |a: f64, b: f64| vec![0.1, 0.2, 0.3, 0.4, a, b];
+        let ep = |id: &str, plan: &str, k: f64| {
+            let rows = [row(k, -k), row(2.0 * k, 0.0), row(0.0, 0.0)].concat();
+            Episode::new(id, "x", 6, rows).with_meta("plan", plan)
+        };
+        let ds = Dataset::new(
+            channels,
+            vec![ep("e0", "a", 0.01), ep("e1", "a", 0.5), ep("e2", "b", 0.02)],
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("d.parquet");
+        proprio_data::io::write_parquet(&ds, &path).unwrap();
+        let src = PlanSource::from_csv(&path, None).unwrap();
+        let a = src.plan(0);
+        assert_eq!(a.name, "a");
+        assert_eq!(a.actions, vec![[0.01, -0.01], [0.02, 0.0]]);
+        assert_eq!(src.plan(1).name, "b");
+        assert_eq!(src.plan(2), a);
+        let cut = PlanSource::from_csv(&path, Some(1)).unwrap();
+        assert_eq!(cut.plan(1).actions, vec![[0.02, -0.02]]);
     }
 }

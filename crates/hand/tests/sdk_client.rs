@@ -68,7 +68,14 @@ fn the_dynamixel_sdk_drives_the_virtual_hand() {
             assert!((fast[i - 1].as_i64().unwrap() - pos).abs() <= 3, "{j}");
         }
     }
-    assert_eq!(j["start"], serde_json::json!([2048, 2048]), "{j}");
+    // Both fingers start at the hand's open pose (not the 2048 centre: the spools are wound
+    // back to open), and the sync write moved each 200 counts from there.
+    let start: Vec<i64> = (0..2).map(|i| j["start"][i].as_i64().unwrap()).collect();
+    assert_eq!(start[0], start[1], "{j}");
+    assert!((1024..=3072).contains(&start[0]), "{j}");
+    for i in 0..2 {
+        assert_eq!(j["goal"][i].as_i64().unwrap(), start[i] + 200, "{j}");
+    }
     assert_eq!(j["broadcast"], serde_json::json!([1, 2]));
     assert_eq!(j["ping_3_timeout"], Value::Bool(true));
     // Access errors (7): a read-only field, and EEPROM with torque on.
