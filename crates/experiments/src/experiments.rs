@@ -793,7 +793,8 @@ fn snapshots(r: &Runner, p: &Protocol, figures: &Path, rep: &mut ExperimentRepor
         .y_range(0.0, 1.0);
         for (c, class) in s.classes.iter().enumerate() {
             let pts: Vec<(f64, f64)> = (1..=steps)
-                .map(|tt| ((tt + VOTE_W - 1) as f64, score::vote_after(e, n, tt)[c]))
+                // The tt-th window ends at state tt + w − 2.
+                .map(|tt| ((tt + VOTE_W - 2) as f64, score::vote_after(e, n, tt)[c]))
                 .collect();
             chart = chart.series(Series::new(class.clone(), pts));
         }
@@ -807,7 +808,8 @@ fn snapshots(r: &Runner, p: &Protocol, figures: &Path, rep: &mut ExperimentRepor
             ),
         });
         let at = |step: usize| -> f64 {
-            let tt = (step + 1).saturating_sub(VOTE_W).max(1);
+            // Windows ending at or before state `step`.
+            let tt = (step + 2).saturating_sub(VOTE_W).max(1);
             score::vote_after(e, n, tt)[k]
         };
         // The hand and the object over the same episode (the simulator stores its ground

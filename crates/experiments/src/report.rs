@@ -137,6 +137,21 @@ pub fn cpu_model() -> String {
 }
 
 /// Writes `report.md`, `results.json` and `results.csv` into `dir`.
+/// What is known, by measurement, about why the simulated numbers fall short of the paper's.
+const WHY_WE_DIFFER: &str = "**Why our numbers differ from the paper's.** The paper's \
+tables come from 5,010 episodes recorded on its real hand; ours come from the simulator \
+(`crates/sim`), whose physics is not tuned toward the paper. Its measured limits \
+(`crates/sim/README.md`, \"Does shape reach the signals?\"): with one pre-defined plan a \
+Random Forest reaches about 56 % with 50 training episodes per object and any feature set, \
+with a new random plan per episode it stays at chance; simulated objects rotate in hand far \
+more than real ones; the proximal links stay on their open stops, so adding the actuator \
+angles to the torques gains nothing (on the paper's hand it is the largest gain). The \
+`quick` protocol trains on far less (see the provenance): fewer episodes, one training \
+window per episode, few epochs, so the networks are undertrained and the curves are noisy. \
+The real recordings (experiment 10) are another hand's data with six other objects, long \
+episodes of seven plans held out by plan, one class half of the episodes: harder than the \
+paper's split, and not comparable cell by cell.\n";
+
 pub fn write_report(dir: &Path, prov: &Provenance, exps: &[ExperimentReport]) -> Result<()> {
     let mut md = String::new();
     let _ = writeln!(md, "# proprio reproduce: the paper's experiments\n");
@@ -160,6 +175,7 @@ pub fn write_report(dir: &Path, prov: &Provenance, exps: &[ExperimentReport]) ->
         let _ = writeln!(md, "| {}. {} | {:.0} |", e.number, e.title, e.wall_s);
     }
     let _ = writeln!(md, "| total | {:.0} |\n", prov.wall_s);
+    let _ = writeln!(md, "{}", WHY_WE_DIFFER);
     for e in exps {
         let _ = writeln!(md, "## {}. {}\n", e.number, e.title);
         for t in &e.tables {

@@ -301,6 +301,8 @@ impl Figure for LineChart {
             .map_err(s)?;
         chart
             .configure_mesh()
+            // Whole numbers (steps, window lengths) without a trailing ".0".
+            .x_label_formatter(&|v| tick(*v))
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
             .label_style((FAMILY, 15))
@@ -492,5 +494,15 @@ impl Figure for Heatmap {
             }
         }
         Ok(())
+    }
+}
+
+/// A tick label: whole numbers as integers, others with up to two decimals.
+fn tick(v: f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("{}", v.round() as i64)
+    } else {
+        let s = format!("{v:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
     }
 }
