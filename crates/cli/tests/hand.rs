@@ -58,8 +58,11 @@ fn fixture() -> &'static Fixture {
             plans: proprio_sim::PlanSource::Replay(vec![plan]),
             ..SimOptions::default()
         };
-        let (ds, _) =
-            simulate(&proprio_sim::SimConfig::default(), &objects, &opts, &|| {}).unwrap();
+        // Trained where the virtual hand of the recognition test places its object (centred),
+        // so that the test checks the live loop, not how far the model generalizes.
+        let centred_toml = "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\n";
+        let sim_cfg = proprio_sim::SimConfig::from_toml_overrides(centred_toml).unwrap();
+        let (ds, _) = simulate(&sim_cfg, &objects, &opts, &|| {}).unwrap();
         let cfg = PipelineConfig {
             window: 30,
             stride: 2,
@@ -77,7 +80,7 @@ fn fixture() -> &'static Fixture {
         .save(&model)
         .unwrap();
         let centred = dir.path().join("centred.toml");
-        std::fs::write(&centred, "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\n").unwrap();
+        std::fs::write(&centred, centred_toml).unwrap();
         Fixture {
             _dir: dir,
             model,
