@@ -4,7 +4,8 @@
 use proprio_data::{Channel, Dataset, Episode, Role, Windows};
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
 use proprio_recognition::{
-    episode_scores, evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference, Source,
+    episode_scores, evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference,
+    Source,
 };
 
 /// Softmax over negative squared distances to the class means.
