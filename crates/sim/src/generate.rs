@@ -25,21 +25,25 @@ pub fn channels() -> Vec<Channel> {
         Channel::new("action_1", Role::Action),
         Channel::new("action_2", Role::Action),
     ];
-    for n in [
-        "object_x",
-        "object_y",
-        "object_yaw",
-        "q_proximal_1",
-        "q_distal_1",
-        "q_proximal_2",
-        "q_distal_2",
-        "tendon_tension_1",
-        "tendon_tension_2",
-    ] {
+    for n in TRUTH_CHANNELS {
         c.push(Channel::new(n, Role::Truth));
     }
     c
 }
+
+/// The ground-truth channels stored beside every step (role `truth`, never a feature): the
+/// object pose, the joint angles, then the tendon tensions. `render` reads them back by name.
+pub const TRUTH_CHANNELS: [&str; 9] = [
+    "object_x",
+    "object_y",
+    "object_yaw",
+    "q_proximal_1",
+    "q_distal_1",
+    "q_proximal_2",
+    "q_distal_2",
+    "tendon_tension_1",
+    "tendon_tension_2",
+];
 
 /// What to generate.
 #[derive(Debug, Clone)]

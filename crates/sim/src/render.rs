@@ -60,16 +60,9 @@ pub struct EpisodeView {
     pub states: Vec<StateView>,
 }
 
-/// The truth channels a picture needs, in the order of [`StateView`]'s fields.
-const TRUTH: [&str; 7] = [
-    "object_x",
-    "object_y",
-    "object_yaw",
-    "q_proximal_1",
-    "q_distal_1",
-    "q_proximal_2",
-    "q_distal_2",
-];
+/// The truth channels a picture needs (pose and joint angles), in the order of
+/// [`StateView`]'s fields: the first seven that the simulator writes.
+const TRUTH: &[&str] = crate::generate::TRUTH_CHANNELS.split_at(7).0;
 const OPTIONAL: [&str; 8] = [
     "tendon_tension_1",
     "tendon_tension_2",
