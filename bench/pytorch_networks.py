@@ -2,7 +2,8 @@
 """The paper's FC-NN, LSTM and TCN in PyTorch, timed like proprio-neural's bench.
 
 Same architectures as crates/neural (see its README): windows 100 x 4, 8 classes,
-Adam, dropout, L1 penalty added to the class-weighted cross-entropy.
+Adam, dropout, L1 penalty added to the class-weighted cross-entropy, time-shift
+augmentation, the TCN run on its receptive field (29 steps).
 Training throughput (windows/s, default torch threads) and single-window inference
 latency (batch 1, torch.set_num_threads(1), median).
 
@@ -91,8 +92,13 @@ class Tcn(nn.Module):
         self.blocks = nn.Sequential(*(Block(a, f, k, d, p) for a, f, d in zip(dims, dims[1:], dilations)))
         self.head = nn.Linear(dims[-1], M)
         self.l1 = 1e-3
+        # Steps the last output depends on: 1 + 2 (k - 1) sum(d) = 29 for the paper's TCN.
+        self.receptive_field = 1 + 2 * (k - 1) * sum(dilations)
 
     def forward(self, x):
+        # Like crates/neural: only the last step is classified, so only the last
+        # receptive_field steps are run (the same logits as the whole window).
+        x = x[:, -self.receptive_field:]
         return self.head(self.blocks(x.transpose(1, 2))[:, :, -1])
 
     def penalty(self):
@@ -115,8 +121,12 @@ def bench(name, n, epochs, batch, reps):
         perm = torch.randperm(n)
         for i in range(0, n, batch):
             idx = perm[i:i + batch]
+            # Time-shift augmentation, as crates/neural's default: each window rotated in
+            # time by its own random number of steps.
+            k = torch.randint(0, W, (len(idx), 1))
+            xb = x[idx[:, None], (torch.arange(W)[None, :] + k) % W]
             opt.zero_grad()
-            loss = F.cross_entropy(model(x[idx]), y[idx]) + model.l1 * model.penalty()
+            loss = F.cross_entropy(model(xb), y[idx]) + model.l1 * model.penalty()
             loss.backward()
             opt.step()
 

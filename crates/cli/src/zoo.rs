@@ -71,6 +71,11 @@ pub struct ModelArgs {
     /// Networks: L1 penalty factor (default: the paper's per network)
     #[arg(long, value_name = "L")]
     pub l1: Option<f64>,
+    /// Networks: augmentation of the training windows: delay (each shifted later by a random
+    /// 0..=w/2 steps every epoch, its first state held before it) or none (default: delay for
+    /// fcnn and tcn, none for lstm)
+    #[arg(long, value_name = "delay|none")]
+    pub augment: Option<String>,
     /// Networks: device to train on: cpu, cuda, cuda:N (cuda needs the `cuda` build feature)
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
@@ -162,6 +167,9 @@ impl ModelArgs {
                 }
                 if let Some(l) = self.l1 {
                     p = p.l1(l);
+                }
+                if let Some(a) = &self.augment {
+                    p = p.augment(a.parse()?);
                 }
                 Box::new(p.check()?)
             }

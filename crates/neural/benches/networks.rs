@@ -6,7 +6,8 @@
 //!
 //! `cargo bench -p proprio-neural --bench networks`
 //! Environment: `PROPRIO_BENCH_WINDOWS` (training windows, default 256),
-//! `PROPRIO_BENCH_EPOCHS` (timed epochs, default 2), `PROPRIO_BENCH_REPS` (latency runs, 200).
+//! `PROPRIO_BENCH_EPOCHS` (timed epochs, default 2), `PROPRIO_BENCH_REPS` (latency runs, 200),
+//! `PROPRIO_BENCH_NETS` (e.g. `tcn,lstm`; default all three).
 
 use std::collections::HashMap;
 use std::process::Command;
@@ -161,7 +162,14 @@ fn main() {
         "windows {W}x{C}, {M} classes, batch {BATCH}, {n} training windows x {epochs} epochs, \
          {threads} training threads; latency: batch 1, 1 thread, median of {reps}"
     );
-    let rows: Vec<(Network, Row)> = Network::ALL
+    let nets: Vec<Network> = match std::env::var("PROPRIO_BENCH_NETS") {
+        Ok(s) => s
+            .split(',')
+            .map(|n| n.parse().expect("PROPRIO_BENCH_NETS: fcnn, lstm, tcn"))
+            .collect(),
+        Err(_) => Network::ALL.to_vec(),
+    };
+    let rows: Vec<(Network, Row)> = nets
         .into_iter()
         .map(|net| (net, bench(net, &windows, epochs, reps)))
         .collect();

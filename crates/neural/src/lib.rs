@@ -21,7 +21,7 @@ mod params;
 mod train;
 
 pub use model::NeuralClassifier;
-pub use params::{Device, L1Scope, Network, NeuralParams, NeuralValidParams, WeightInit};
+pub use params::{Augment, Device, L1Scope, Network, NeuralParams, NeuralValidParams, WeightInit};
 pub use train::{EpochStats, TrainReport};
 
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};

@@ -11,7 +11,8 @@ use crate::train::{batch_tensor, TrainReport};
 
 /// Windows per inference batch.
 const PREDICT_BATCH: usize = 256;
-const BUNDLE_VERSION: u32 = 1;
+/// 2: TCN kernels stored `[k·in, out]` (version 1: `[out, in, k]`).
+const BUNDLE_VERSION: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct Bundle {
@@ -119,7 +120,7 @@ impl NeuralClassifier {
             postcard::from_bytes(bytes).map_err(|e| ModelError::Corrupt(format!("neural: {e}")))?;
         if b.version != BUNDLE_VERSION {
             return Err(ModelError::Corrupt(format!(
-                "neural bundle version {} (this build reads {BUNDLE_VERSION})",
+                "neural bundle version {} (this build reads {BUNDLE_VERSION}): retrain the model with this build",
                 b.version
             )));
         }

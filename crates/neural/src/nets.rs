@@ -4,7 +4,9 @@
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::activation::{relu, sigmoid, tanh};
+#[cfg(test)]
 use burn::tensor::module::conv1d;
+#[cfg(test)]
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, RngCore};
@@ -323,10 +325,12 @@ impl Net for LstmNet {
 // ---------------------------------------------------------------- TCN
 
 /// Causal dilated 1-D convolution: `(k - 1)·d` zeros on the left, none on the right, so the
-/// output at step `t` depends on inputs `≤ t` only. Weight `[out, in, k]`.
+/// output at step `t` depends on inputs `≤ t` only. Weight `[k·in, out]`: row `j·in + i`
+/// holds input channel `i` of tap `j` (tap `j` reads the input `(k − 1 − j)·d` steps back),
+/// so that the forward pass is one matrix product with no copy of the kernel.
 #[derive(Module, Debug)]
 pub(crate) struct CausalConv {
-    pub w: Param<Tensor<3>>,
+    pub w: Param<Tensor<2>>,
     pub b: Param<Tensor<1>>,
     pub kernel: usize,
     pub dilation: usize,
@@ -337,7 +341,7 @@ impl CausalConv {
         CausalConv {
             w: param(
                 init.kernel(n_out * n_in * k, n_in * k, n_out * k),
-                [n_out, n_in, k],
+                [k * n_in, n_out],
                 dev,
             ),
             b: param(vec![0.0; n_out], [n_out], dev),
@@ -345,10 +349,36 @@ impl CausalConv {
             dilation: d,
         }
     }
+    /// Channels-last `[b, t, in]` → `[b, t, out]`, as one matrix product: the `k` taps
+    /// (the input shifted by `j·d` steps, zeros before the window) side by side,
+    /// `[b·t, k·in]`, times the kernel `[k·in, out]`. gemm does the work in the
+    /// forward and the backward pass, several times faster on the CPU than burn's direct
+    /// `conv1d` (`benches/networks.rs`); a unit test checks it against `conv1d`.
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        let [b, t, c] = x.dims();
+        let (k, d) = (self.kernel, self.dilation);
+        let out = self.w.dims()[1];
+        let pad = (k - 1) * d;
+        let cols = if k == 1 {
+            x
+        } else {
+            let padded = Tensor::cat(vec![Tensor::zeros([b, pad, c], &x.device()), x], 1);
+            Tensor::cat(
+                (0..k).map(|j| padded.clone().narrow(1, j * d, t)).collect(),
+                2,
+            )
+        };
+        let y = cols.reshape([b * t, k * c]).matmul(self.w.val()) + self.b.val().unsqueeze_dim(0);
+        y.reshape([b, t, out])
+    }
+    /// burn's direct convolution, channels-first `[b, in, t]` (the reference of the test).
+    #[cfg(test)]
+    fn forward_conv1d(&self, x: Tensor<3>) -> Tensor<3> {
         let pad = (self.kernel - 1) * self.dilation;
         let opts = ConvOptions::new_with_padding([1], [(pad, 0)], [self.dilation], 1);
-        conv1d(x, self.w.val(), Some(self.b.val()), opts)
+        let [kc, out] = self.w.dims();
+        let w = self.w.val().reshape([self.kernel, kc / self.kernel, out]);
+        conv1d(x, w.permute([2, 1, 0]), Some(self.b.val()), opts)
     }
     fn l1(&self) -> Tensor<1> {
         self.w.val().abs().sum()
@@ -391,14 +421,19 @@ impl Tcn {
     }
 
     /// Features of every step, `[b, filters, t]`, from windows `[b, t, c]`.
-    pub fn features(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<3> {
-        let mut h = x.swap_dims(1, 2);
+    pub fn features(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<3> {
+        self.features_last(x, drop).swap_dims(1, 2)
+    }
+
+    /// Features of every step, channels last, `[b, t, filters]`.
+    fn features_last(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<3> {
+        let mut h = x;
         for blk in &self.blocks {
             let mut y = relu(blk.conv1.forward(h.clone()));
-            let [b, f, _] = y.dims();
-            y = drop_opt(&mut drop, y, [b, f, 1]);
+            let [b, _, f] = y.dims();
+            y = drop_opt(&mut drop, y, [b, 1, f]);
             y = relu(blk.conv2.forward(y));
-            y = drop_opt(&mut drop, y, [b, f, 1]);
+            y = drop_opt(&mut drop, y, [b, 1, f]);
             let res = match &blk.shortcut {
                 Some(conv) => conv.forward(h),
                 None => h,
@@ -422,10 +457,10 @@ impl Tcn {
             .sum::<usize>()
     }
 
-    /// Logits from the features of the last step, `[b, m]`.
+    /// Logits from the channels-last features of the last step, `[b, m]`.
     fn head_of_last(&self, h: Tensor<3>) -> Tensor<2> {
-        let [b, f, t] = h.dims();
-        self.head.forward(h.narrow(2, t - 1, 1).reshape([b, f]))
+        let [b, t, f] = h.dims();
+        self.head.forward(h.narrow(1, t - 1, 1).reshape([b, f]))
     }
 }
 
@@ -439,7 +474,7 @@ impl Net for Tcn {
         let [_, t, _] = x.dims();
         let rf = self.receptive_field();
         let x = if t > rf { x.narrow(1, t - rf, rf) } else { x };
-        self.head_of_last(self.features(x, drop))
+        self.head_of_last(self.features_last(x, drop))
     }
     fn l1(&self, scope: L1Scope) -> Tensor<1> {
         let mut s = self.head.l1();
@@ -605,7 +640,7 @@ mod tests {
         assert_eq!(tcn.receptive_field(), 29);
         let x = Tensor::<3>::from_data(TensorData::new(rand_vec(5 * 40 * 3, 4), [5, 40, 3]), &dev);
         let vec = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().unwrap();
-        let full = vec(tcn.head_of_last(tcn.features(x.clone(), None)));
+        let full = vec(tcn.head_of_last(tcn.features_last(x.clone(), None)));
         let cropped = vec(tcn.forward(x.clone(), None));
         let max_diff = full
             .iter()
@@ -620,7 +655,7 @@ mod tests {
                 v[(b * 40 + step) * 3] += 10.0;
             }
             let x = Tensor::<3>::from_data(TensorData::new(v, [5, 40, 3]), &dev);
-            vec(tcn.head_of_last(tcn.features(x, None)))
+            vec(tcn.head_of_last(tcn.features_last(x, None)))
         };
         assert_eq!(perturb(40 - 29 - 1), full);
         assert_ne!(perturb(40 - 29), full);
@@ -650,6 +685,61 @@ mod tests {
         };
         let limit = (6.0f64 / 57.0).sqrt() as f32;
         assert!(glorot.kernel(1000, 50, 7).iter().all(|x| x.abs() <= limit));
+    }
+
+    /// The causal convolution as one matrix product (channels last) equals burn's `conv1d`
+    /// with causal padding (channels first), in the outputs and in the gradients of input,
+    /// kernel and bias, for 1×1 and dilated kernels.
+    #[test]
+    fn matmul_convolution_equals_conv1d() {
+        let dev = Device::flex().autodiff();
+        for (c, o, k, d) in [(3, 4, 3, 2), (5, 2, 1, 1), (2, 3, 3, 4), (4, 4, 2, 1)] {
+            let (b, t) = (2, 11);
+            let mut init = Init {
+                rng: ChaCha8Rng::seed_from_u64(7),
+                hidden: WeightInit::GlorotUniform,
+            };
+            let mut conv = CausalConv::new(c, o, k, d, &mut init, &dev);
+            // A non-zero bias, so that its gradient and its broadcast are checked too.
+            conv.b = param(rand_vec(o, 8), [o], &dev);
+            let xv = rand_vec(b * t * c, 1);
+            let gv = rand_vec(b * t * o, 3);
+            let vec = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().unwrap();
+            let run = |direct: bool| {
+                let x = Tensor::<3>::from_data(TensorData::new(xv.clone(), [b, t, c]), &dev)
+                    .require_grad();
+                let g = Tensor::<3>::from_data(TensorData::new(gv.clone(), [b, t, o]), &dev);
+                let y = if direct {
+                    conv.forward_conv1d(x.clone().swap_dims(1, 2))
+                        .swap_dims(1, 2)
+                } else {
+                    conv.forward(x.clone())
+                };
+                let grads = (y.clone() * g).sum().backward();
+                let gw = conv.w.val().grad(&grads).unwrap().into_data();
+                let gb = conv.b.val().grad(&grads).unwrap().into_data();
+                (
+                    vec(y),
+                    vec(x.grad(&grads).unwrap()),
+                    gw.try_into_vec::<f32>().unwrap(),
+                    gb.try_into_vec::<f32>().unwrap(),
+                )
+            };
+            let (a, e) = (run(false), run(true));
+            let close = |p: &[f32], q: &[f32], what: &str| {
+                assert_eq!(p.len(), q.len());
+                for (x, y) in p.iter().zip(q) {
+                    assert!(
+                        (x - y).abs() <= 1e-5,
+                        "{what} (c {c} o {o} k {k} d {d}): {x} vs {y}"
+                    );
+                }
+            };
+            close(&a.0, &e.0, "output");
+            close(&a.1, &e.1, "input gradient");
+            close(&a.2, &e.2, "kernel gradient");
+            close(&a.3, &e.3, "bias gradient");
+        }
     }
 
     /// Gradients through a convolution with asymmetric (causal) padding equal those through

@@ -174,6 +174,35 @@ impl FromStr for WeightInit {
     }
 }
 
+/// Augmentation of the training batches (never of validation, monitoring or inference).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Augment {
+    /// The windows as they are.
+    None,
+    /// Each training window, each epoch, delayed by a random `k` steps, `k` uniform in
+    /// `0..=w/2`, its first state held before it: `x'[t] = x[max(t − k, 0)]`. Where a window
+    /// starts is arbitrary (windows are cut at every stride), so its class must not depend on
+    /// where in it a motion falls; with few episodes a network otherwise learns the positions.
+    /// Holding the first state, rather than rotating the window, adds no jump: a rotation put
+    /// the end of a drifting angle next to its start and lowered the FC-NN's cross-validated
+    /// accuracy on the OpenHand recordings (README, "Augmentation"). With `k ≤ w/2` the TCN's
+    /// last step (29 steps of receptive field) still sees only recorded states when `w ≥ 58`.
+    Delay,
+}
+
+impl FromStr for Augment {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "none" => Ok(Augment::None),
+            "delay" => Ok(Augment::Delay),
+            _ => Err(ModelError::InvalidParams(format!(
+                "augment: unknown `{s}` (expected none or delay)"
+            ))),
+        }
+    }
+}
+
 /// Hyper-parameters of a neural classifier; [`NeuralParams::new`] gives the paper's values for
 /// the network, each builder method overrides one. [`NeuralParams::check`] validates them.
 #[derive(Debug, Clone, PartialEq)]
@@ -199,6 +228,8 @@ pub struct NeuralParams {
     pub l1_scope: L1Scope,
     /// Initialiser of the hidden layers' kernels.
     pub hidden_init: WeightInit,
+    /// Augmentation of the training batches.
+    pub augment: Augment,
     /// Fraction of the episodes held out for validation (whole episodes, per class).
     pub val_fraction: f64,
     /// No validation split (train on everything, monitor the training loss) when some class
@@ -228,6 +259,13 @@ impl NeuralParams {
             Network::Lstm => (vec![128, 64, 32], 0.05, 1e-2, L1Scope::Head, 1e-3),
             Network::Tcn => (vec![256, 256, 128], 0.1, 1e-3, L1Scope::Head, 1e-4),
         };
+        // Delays keep the FC-NN and the TCN from learning where in the window a motion
+        // falls; the LSTM, which reads the window step by step, did not need them and
+        // stopped early with them (README, "Augmentation").
+        let augment = match network {
+            Network::Fcnn | Network::Tcn => Augment::Delay,
+            Network::Lstm => Augment::None,
+        };
         NeuralParams {
             network,
             epochs: 100,
@@ -241,6 +279,7 @@ impl NeuralParams {
             l1,
             l1_scope,
             hidden_init: WeightInit::GlorotUniform,
+            augment,
             val_fraction: 0.2,
             min_val_episodes: 5,
             layers,
@@ -300,6 +339,10 @@ impl NeuralParams {
     }
     pub fn hidden_init(mut self, init: WeightInit) -> Self {
         self.hidden_init = init;
+        self
+    }
+    pub fn augment(mut self, augment: Augment) -> Self {
+        self.augment = augment;
         self
     }
     pub fn val_fraction(mut self, fraction: f64) -> Self {

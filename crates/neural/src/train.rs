@@ -12,17 +12,18 @@ use indicatif::{ProgressBar, ProgressStyle};
 use proprio_data::Windows;
 use proprio_models::{ModelError, TrainingSet};
 use rand::seq::SliceRandom;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::nets::{export_weights, Dropper, Net};
-use crate::params::NeuralParams;
+use crate::params::{Augment, NeuralParams};
 
 /// Separate random streams of one fit.
 pub(crate) const STREAM_INIT: u64 = 1;
 const STREAM_SPLIT: u64 = 2;
 const STREAM_SHUFFLE: u64 = 3;
 const STREAM_DROPOUT: u64 = 4;
+const STREAM_AUGMENT: u64 = 5;
 
 pub(crate) fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
@@ -113,6 +114,30 @@ pub(crate) fn batch_tensor(windows: &Windows, idx: &[usize], dev: &Device) -> Te
         v.extend_from_slice(windows.get(i));
     }
     Tensor::from_data(TensorData::new(v, [idx.len(), windows.w, windows.c]), dev)
+}
+
+/// `[n, w, c]` tensor of the training windows at `idx`, each delayed by a random number of
+/// steps in `0..=w/2` when `delay` is given ([`Augment::Delay`]).
+fn train_batch(
+    windows: &Windows,
+    idx: &[usize],
+    delay: Option<&mut ChaCha8Rng>,
+    dev: &Device,
+) -> Tensor<3> {
+    let Some(r) = delay else {
+        return batch_tensor(windows, idx, dev);
+    };
+    let (w, c) = (windows.w, windows.c);
+    let mut v = Vec::with_capacity(idx.len() * windows.dim());
+    for &i in idx {
+        let x = windows.get(i);
+        let k = r.random_range(0..=w / 2);
+        for _ in 0..k {
+            v.extend_from_slice(&x[..c]);
+        }
+        v.extend_from_slice(&x[..(w - k) * c]);
+    }
+    Tensor::from_data(TensorData::new(v, [idx.len(), w, c]), dev)
 }
 
 /// One-hot targets scaled by each window's weight, `[n, m]`, and the sum of the weights.
@@ -236,6 +261,7 @@ pub(crate) fn fit<M: Net>(
         rng: rng(data.seed, STREAM_DROPOUT),
         p: p.dropout,
     };
+    let mut augment = (p.augment == Augment::Delay).then(|| rng(data.seed, STREAM_AUGMENT));
     let mut log = Log::open(p)?;
     let bar = if p.progress && std::io::stderr().is_terminal() {
         let b = ProgressBar::new(p.epochs as u64);
@@ -266,7 +292,7 @@ pub(crate) fn fit<M: Net>(
         order.shuffle(&mut shuffle);
         let (mut tl, mut tw, mut th) = (0.0f64, 0.0f64, 0usize);
         for chunk in order.chunks(p.batch_size) {
-            let x = batch_tensor(data.windows, chunk, dev);
+            let x = train_batch(data.windows, chunk, augment.as_mut(), dev);
             let (t, wsum) = targets(data, chunk, dev);
             let logits = model.forward(x, Some(&mut dropper));
             let ce_sum = (log_softmax(logits.clone(), 1) * t).sum().neg();
@@ -350,4 +376,50 @@ pub(crate) fn fit<M: Net>(
         )));
     }
     Ok((best_weights, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Delay augmentation shifts each window later by its own random number of steps in
+    /// `0..=w/2` (whole steps: the channels of a step stay together), holding its first
+    /// state before it, and the same stream gives the same delays.
+    #[test]
+    fn delay_shifts_each_window_later() {
+        let dev = Device::flex();
+        let (w, c, n) = (9, 2, 60);
+        let mut windows = Windows::new(w, c);
+        for i in 0..n {
+            let v: Vec<f32> = (0..w * c).map(|j| (i * 100 + j) as f32).collect();
+            windows.push(&v, i % 3, i, 0);
+        }
+        let idx: Vec<usize> = (0..n).collect();
+        let rows = |seed: u64| {
+            let mut r = rng(seed, STREAM_AUGMENT);
+            train_batch(&windows, &idx, Some(&mut r), &dev)
+                .into_data()
+                .try_into_vec::<f32>()
+                .unwrap()
+        };
+        let delayed = rows(3);
+        let mut delays = std::collections::HashSet::new();
+        for (i, row) in delayed.chunks(w * c).enumerate() {
+            let x = windows.get(i);
+            let k = (0..=w / 2)
+                .find(|&k| {
+                    (0..w).all(|t| row[t * c..(t + 1) * c] == x[t.saturating_sub(k) * c..][..c])
+                })
+                .unwrap_or_else(|| panic!("window {i} is no delay of at most w/2 steps"));
+            delays.insert(k);
+        }
+        assert_eq!(delays.len(), w / 2 + 1, "delays drawn: {delays:?}");
+        assert_eq!(rows(3), delayed);
+        assert_ne!(rows(4), delayed);
+        let plain = train_batch(&windows, &idx, None, &dev)
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+        assert_eq!(plain, windows.data[..n * w * c].to_vec());
+    }
 }

@@ -153,6 +153,9 @@ fn basic_motions_defaults_reach_the_targets() {
         if let Ok(init) = std::env::var("PROPRIO_BM_INIT") {
             p = p.hidden_init(init.parse().unwrap());
         }
+        if let Ok(a) = std::env::var("PROPRIO_BM_AUGMENT") {
+            p = p.augment(a.parse().unwrap());
+        }
         if let Ok(dir) = std::env::var("PROPRIO_BM_LOG") {
             p = p.log(Some(PathBuf::from(dir).join(format!("{net}.csv"))));
         }

@@ -5,7 +5,9 @@ use std::str::FromStr;
 
 use proprio_data::Windows;
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
-use proprio_neural::{decode, Device, Network, NeuralClassifier, NeuralParams, WeightInit};
+use proprio_neural::{
+    decode, Augment, Device, Network, NeuralClassifier, NeuralParams, WeightInit,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -286,6 +288,9 @@ fn defaults_are_the_papers() {
         ),
         (vec![256, 256, 128], vec![1, 2, 4], 3, 0.1, 1e-3, 1e-4, 1e-6)
     );
+    assert_eq!(f.augment, Augment::Delay);
+    assert_eq!(l.augment, Augment::None);
+    assert_eq!(t.augment, Augment::Delay);
     for n in Network::ALL {
         assert_eq!(NeuralParams::new(n).hidden_init, WeightInit::GlorotUniform);
         assert_eq!(
@@ -329,6 +334,10 @@ fn bad_parameters_are_named() {
         WeightInit::GlorotUniform
     );
     assert!(WeightInit::from_str("orthogonal").is_err());
+    assert_eq!(Augment::from_str("delay").unwrap(), Augment::Delay);
+    assert_eq!(Augment::from_str("None").unwrap(), Augment::None);
+    let e = Augment::from_str("mixup").unwrap_err().to_string();
+    assert!(e.contains("mixup") && e.contains("delay"), "{e}");
     assert_eq!(Network::from_str("TCN").unwrap(), Network::Tcn);
     assert_eq!(Device::from_str("cpu").unwrap(), Device::Cpu);
     assert!(Device::from_str("gpu").is_err());
