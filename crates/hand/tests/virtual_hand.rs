@@ -430,13 +430,16 @@ fn a_load_above_the_limit_stops_pulling() {
     let mut hand = connect(&v);
     let stop = AtomicBool::new(false);
     let g = close_to_load(&mut hand, &grasp_cfg(), &Safety::default(), &stop).unwrap();
-    // A plan that only squeezes: +1° per step on both actuators.
+    // A plan that only squeezes: +1° per step on both actuators, 45° in all (within the
+    // excursion limit of 1 rad).
     let step = 1f64.to_radians();
     let plan = ActionPlan {
         name: "squeeze".into(),
-        actions: vec![[step, step]; 30],
+        actions: vec![[step, step]; 45],
     };
-    let limit = 0.45;
+    // Above the grasp's closing load (about 0.38 N·m), below what the squeeze reaches: the
+    // compliant fingers load up slowly (about 0.42 N·m after 30°).
+    let limit = 0.40;
     let cfg = LoopConfig {
         safety: Safety {
             load_limit: limit,

@@ -24,9 +24,11 @@ fn main() {
         .nth(2)
         .and_then(|s| s.parse().ok())
         .unwrap_or(6);
-    let cfg = match std::env::var("CFG") {
-        Ok(p) => SimConfig::from_file(std::path::Path::new(&p)).unwrap(),
-        Err(_) => SimConfig::default(),
+    // CFG: a TOML file over the defaults; or OVERRIDES: TOML text, ';' for newlines
+    let cfg = match (std::env::var("CFG"), std::env::var("OVERRIDES")) {
+        (Ok(p), _) => SimConfig::from_file(std::path::Path::new(&p)).unwrap(),
+        (_, Ok(o)) => SimConfig::from_toml_overrides(&o.replace(';', "\n")).unwrap(),
+        _ => SimConfig::default(),
     };
     let regs = Registers::from_config(&cfg.actuator);
     let scale = proprio_sim::plan::recorded_action_scale(&cfg);
@@ -37,6 +39,7 @@ fn main() {
     let mut rd = csv::Reader::from_reader(text.as_bytes());
     let h = rd.headers().unwrap().clone();
     let c = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let cyaw = c("object_yaw_rad");
     let (ce, co, cv, cp1, cp2, cl1, cl2, ca1, ca2, cs) = (
         c("episode"),
         c("object"),
@@ -54,6 +57,8 @@ fn main() {
     let mut real_first: BTreeMap<String, [Vec<f64>; 4]> = BTreeMap::new();
     let mut plans: BTreeMap<String, Vec<ActionPlan>> = BTreeMap::new();
     let mut last_ep = String::new();
+    // real yaw per episode (first 100 steps), per object
+    let mut real_yaw: BTreeMap<String, BTreeMap<String, Vec<f64>>> = BTreeMap::new();
     for r in rd.records() {
         let r = r.unwrap();
         if r.get(cv).unwrap() != r.get(co).unwrap() {
@@ -71,6 +76,14 @@ fn main() {
             e[1].push(f(cp2));
             e[2].push(f(cl1).abs());
             e[3].push(f(cl2).abs());
+        }
+        if let Ok(y) = r.get(cyaw).unwrap().parse::<f64>() {
+            real_yaw
+                .entry(o.clone())
+                .or_default()
+                .entry(r.get(ce).unwrap().to_string())
+                .or_default()
+                .push(y);
         }
         let e = real.entry(o.clone()).or_default();
         e[0].push(f(cp1));
@@ -96,6 +109,7 @@ fn main() {
             }
         }
     }
+    let mut yaw_rows = Vec::new();
     println!("| object | signal | real p1 / p50 / p99 | sim p1 / p50 / p99 | real first state (median) | sim first state (median) | sim drops |");
     println!("|---|---|---|---|---|---|---|");
     for o in openhand_objects() {
@@ -103,6 +117,7 @@ fn main() {
         let mut sim: [Vec<f64>; 4] = Default::default();
         let mut first: [Vec<f64>; 4] = Default::default();
         let mut drops = 0;
+        let mut sim_yaw = Vec::new();
         let ps = &plans[&o.name];
         for (k, p) in ps.iter().enumerate() {
             let opts = EpisodeOptions {
@@ -114,6 +129,9 @@ fn main() {
             if ep.end_reason == EndReason::Drop {
                 drops += 1;
             }
+            sim_yaw.push(yaw_range(
+                &(0..ep.len()).map(|t| ep.state(t)[8]).collect::<Vec<_>>(),
+            ));
             for t in 0..ep.len() {
                 let s = ep.state(t);
                 let v = [
@@ -130,6 +148,19 @@ fn main() {
                 }
             }
         }
+        let mut ry: Vec<f64> = real_yaw[&o.name].values().map(|v| yaw_range(v)).collect();
+        yaw_rows.push(format!(
+            "| {} | {:.3} / {:.3} / {:.3} ({}) | {:.3} / {:.3} / {:.3} ({}) |",
+            o.name,
+            pct(&mut ry, 0.25),
+            pct(&mut ry, 0.5),
+            pct(&mut ry, 0.9),
+            ry.len(),
+            pct(&mut sim_yaw, 0.25),
+            pct(&mut sim_yaw, 0.5),
+            pct(&mut sim_yaw, 0.9),
+            sim_yaw.len()
+        ));
         let re = real.get_mut(&o.name).unwrap();
         let re_first = real_first.get_mut(&o.name).unwrap();
         for (j, name) in [
@@ -156,4 +187,26 @@ fn main() {
             println!("| {} | {name} | {a:.3} / {b:.3} / {cc:.3} | {d:.3} / {e:.3} / {f:.3} | {rf:.3} | {sf:.3} | {drops}/{} |", o.name, ps.len());
         }
     }
+    println!();
+    println!("| object | real yaw range per episode, p25 / p50 / p90 rad (episodes) | sim, replayed plans |");
+    println!("|---|---|---|");
+    for r in yaw_rows {
+        println!("{r}");
+    }
+}
+
+/// Range (max − min) of an angle series over its first 101 states, unwrapped.
+fn yaw_range(yaw: &[f64]) -> f64 {
+    let (mut acc, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
+    for w in yaw.iter().take(101).collect::<Vec<_>>().windows(2) {
+        if w[0].is_nan() || w[1].is_nan() {
+            continue;
+        }
+        let d = (w[1] - w[0] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        acc += d;
+        lo = lo.min(acc);
+        hi = hi.max(acc);
+    }
+    hi - lo
 }

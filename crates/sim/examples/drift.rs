@@ -2,7 +2,7 @@
 //! goals for 10 s, print how far the object moved.
 //!
 //! `cargo run --release -p proprio-sim --example drift -- [OBJECTS] [SEEDS] [TOML overrides with ';' for newlines]`
-//! (defaults: `openhand,paper`, 4 seeds). `TRACE=1` prints the per-second trace.
+//! (defaults: `openhand`, 4 seeds; `paper` separately: both have an `ellipse`). `TRACE=1` prints the per-second trace.
 
 use proprio_sim::episode::grasped_hand;
 use proprio_sim::hand::object_shape;
@@ -11,9 +11,7 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 
 fn main() {
-    let objects = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "openhand,paper".into());
+    let objects = std::env::args().nth(1).unwrap_or_else(|| "openhand".into());
     let seeds: u64 = std::env::args()
         .nth(2)
         .and_then(|s| s.parse().ok())

@@ -19,6 +19,7 @@ pub struct SimSection {
     pub solver_iterations: usize,
     pub contact_frequency: f64,
     pub friction_in_bias_pass: bool,
+    pub warmstart_joints: bool,
     pub gravity: f64,
 }
 
@@ -230,6 +231,6 @@ mod tests {
         assert_eq!(c.tendon.spool_radius, 0.01);
         assert_eq!(c.tendon.stiffness, d.tendon.stiffness);
         assert!(SimConfig::from_toml_overrides("[tendon]\nbogus = 1\n").is_err());
-        assert_eq!(d.substeps(), 100);
+        assert_eq!(d.substeps(), (0.1 / d.sim.dt).round() as usize);
     }
 }

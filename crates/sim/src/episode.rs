@@ -118,7 +118,8 @@ impl SimEpisode {
 pub fn grasp(hand: &mut Hand) -> bool {
     let cfg = hand.cfg.clone();
     let regs = Registers::from_config(&cfg.actuator);
-    let tick = 5usize; // physics steps per close-loop tick
+    // physics steps per close-loop tick of about 5 ms (5 at 1 ms, 3 at 2 ms)
+    let tick = ((0.005 / cfg.sim.dt).round() as usize).max(1);
     let dt_tick = cfg.sim.dt * tick as f64;
     let threshold = cfg.grasp.load_threshold * regs.torque_constant;
     let mut held = [false; 2];
@@ -155,12 +156,18 @@ pub fn grasp(hand: &mut Hand) -> bool {
     let mut t = 0.0;
     let start = [hand.actuators[0].goal, hand.actuators[1].goal];
     while t < cfg.grasp.retighten_time {
+        let mut ramping = false;
         for i in 0..2 {
             if hand.actuators[i].torque < threshold
                 && hand.actuators[i].goal < start[i] + cfg.grasp.retighten_max
             {
                 hand.actuators[i].goal += cfg.grasp.close_speed * dt_tick;
+                ramping = true;
             }
+        }
+        if !ramping {
+            // both at the threshold or at their limit: what follows is the settle
+            break;
         }
         hand.run(tick);
         t += dt_tick;

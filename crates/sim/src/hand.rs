@@ -235,6 +235,7 @@ impl Hand {
             ip.contact_softness.natural_frequency = cfg.sim.contact_frequency as f32;
             ip.static_contact_softness.natural_frequency = 2.0 * cfg.sim.contact_frequency as f32;
             ip.friction_in_bias_pass = cfg.sim.friction_in_bias_pass;
+            ip.warmstart_joints = cfg.sim.warmstart_joints;
         }
         let h = &cfg.hand;
         let (palm, _) = world.insert(

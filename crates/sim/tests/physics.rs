@@ -117,8 +117,9 @@ fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
     }
 }
 
-/// Every paper object (two start poses each) and every OpenHand object (one): once grasped, under
-/// zero action the object moves < 1 mm in 10 s and both fingers still touch it.
+/// Every paper object (two start poses each) and every OpenHand object (four): once grasped,
+/// under zero action the object moves < 1 mm in 10 s, both fingers still touch it, and it is at
+/// rest (RMS speed over the last second < 1 mm/s: no jitter, which is what made grasps creep).
 #[test]
 fn grasped_object_at_zero_action_stays_put() {
     use rayon::prelude::*;
@@ -129,9 +130,12 @@ fn grasped_object_at_zero_action_stays_put() {
         jobs.push((o, 2));
     }
     for o in openhand_objects() {
-        jobs.push((o, 3));
+        for seed in 3..=6 {
+            jobs.push((o.clone(), seed));
+        }
     }
-    let drifts: Vec<(String, u64, f64, bool)> = jobs
+    let second = (1.0 / cfg.sim.dt).round() as usize;
+    let drifts: Vec<(String, u64, f64, bool, f64)> = jobs
         .par_iter()
         .map(|(o, seed)| {
             let shape = object_shape(o);
@@ -139,22 +143,31 @@ fn grasped_object_at_zero_action_stays_put() {
             let (hand, _) = grasped_hand(&cfg, &shape, &mut rng);
             let mut hand = hand.unwrap_or_else(|| panic!("{} is grasped", o.name));
             let p0 = hand.object_pose().unwrap();
-            hand.run((10.0 / cfg.sim.dt) as usize);
+            hand.run(9 * second);
+            let body = hand.object.as_ref().unwrap().body;
+            let mut v2 = 0.0;
+            for _ in 0..second {
+                hand.step();
+                v2 += (hand.world.bodies[body].linvel().length() as f64).powi(2);
+            }
+            let rms = (v2 / second as f64).sqrt();
             let p1 = hand.object_pose().unwrap();
             let drift = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
             let touch = hand.object_touches(0) && hand.object_touches(1);
-            (o.name.clone(), *seed, drift, touch)
+            (o.name.clone(), *seed, drift, touch, rms)
         })
         .collect();
-    for (name, seed, drift, touch) in &drifts {
+    for (name, seed, drift, touch, rms) in &drifts {
         eprintln!(
-            "{name} (seed {seed}): drift over 10 s {:.4} mm, touching {touch}",
-            drift * 1e3
+            "{name} (seed {seed}): drift over 10 s {:.4} mm, touching {touch}, RMS speed {:.4} mm/s",
+            drift * 1e3,
+            rms * 1e3
         );
     }
-    for (name, seed, drift, touch) in drifts {
+    for (name, seed, drift, touch, rms) in drifts {
         assert!(drift < 1e-3, "{name} (seed {seed}): drift {drift} m");
         assert!(touch, "{name} (seed {seed}): a finger lost the object");
+        assert!(rms < 1e-3, "{name} (seed {seed}): RMS speed {rms} m/s");
     }
 }
 
