@@ -178,12 +178,23 @@ fn hash_of(v: &impl Serialize) -> String {
     format!("{:016x}", h.finish())
 }
 
+/// Part of the cache's name: bump it whenever a change to the simulator, the pipeline or a
+/// classifier's training changes what a unit computes, so that a rerun in an old folder starts
+/// afresh instead of mixing old results with new. 2: the simulator without friction in the
+/// position pass and the networks' delay augmentation (Dec 2026).
+const CACHE_GENERATION: u32 = 2;
+
 impl Runner {
     pub fn new(opts: Options) -> Result<Runner> {
         opts.protocol.validate()?;
         // Everything a cached result depends on names its folder: a rerun with other sizes or
         // another seed never reads stale results.
-        let tag = hash_of(&(&opts.protocol, opts.seed, env!("CARGO_PKG_VERSION")));
+        let tag = hash_of(&(
+            &opts.protocol,
+            opts.seed,
+            env!("CARGO_PKG_VERSION"),
+            CACHE_GENERATION,
+        ));
         let cache = opts
             .out
             .join("cache")

@@ -6,12 +6,14 @@
 //!
 //! `cargo test --release -p proprio-neural --test basic_motions -- --ignored --nocapture`
 //!
-//! With the defaults the LSTM passes and the FC-NN and TCN do not (see the crate README,
-//! "BasicMotions"). It prints each network's accuracy, best epoch and test confusion matrix.
+//! With the defaults all three pass (seeds 0–2; see the crate README, "BasicMotions"); the
+//! FC-NN and the TCN owe it to their default delay augmentation (`PROPRIO_BM_AUGMENT=none`
+//! gives about 0.8). It prints each network's accuracy, best epoch and test confusion matrix.
 //! `PROPRIO_BM_NETS=tcn,lstm` restricts the networks, `PROPRIO_BM_SEED` sets the seed (0);
 //! `PROPRIO_BM_EPOCHS`, `PROPRIO_BM_BATCH`, `PROPRIO_BM_PATIENCE`, `PROPRIO_BM_VAL`,
 //! `PROPRIO_BM_LR` (start rate), `PROPRIO_BM_L1`, `PROPRIO_BM_L1_SCOPE` (`all|head`),
-//! `PROPRIO_BM_DROPOUT` and `PROPRIO_BM_INIT` (`glorot_uniform|he_normal`) override the
+//! `PROPRIO_BM_DROPOUT`, `PROPRIO_BM_INIT` (`glorot_uniform|he_normal`) and
+//! `PROPRIO_BM_AUGMENT` (`delay|none`) override the
 //! defaults, and `PROPRIO_BM_LOG=DIR` writes each fit's CSV log there.
 
 use std::path::{Path, PathBuf};

@@ -171,6 +171,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     pub spread: Option<Vec<f64>>,
     pub dashed: bool,
+    /// Palette index of the line (default: the series' position in the chart).
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -180,7 +182,14 @@ impl Series {
             points,
             spread: None,
             dashed: false,
+            color: None,
         }
+    }
+
+    /// Draws the line in palette colour `i` (so that two series of one thing can share it).
+    pub fn color(mut self, i: usize) -> Self {
+        self.color = Some(i);
+        self
     }
 
     /// A band of ± `spread[i]` around each point (e.g. the standard deviation over repeats).
@@ -311,7 +320,7 @@ impl Figure for LineChart {
             .draw()
             .map_err(s)?;
         for (i, series) in self.series.iter().enumerate() {
-            let c = color(i);
+            let c = color(series.color.unwrap_or(i));
             if let Some(sp) = &series.spread {
                 let mut band: Vec<(f64, f64)> = series
                     .points

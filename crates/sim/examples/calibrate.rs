@@ -110,6 +110,24 @@ fn main() {
         }
     }
     let mut yaw_rows = Vec::new();
+    // Quantile curves of position and load, real (solid) against simulated (dashed), one
+    // colour per object: the figures of CALIBRATION.md.
+    let quantiles: Vec<f64> = (0..=49).map(|i| 0.01 + 0.02 * i as f64).collect();
+    let curve = |v: &mut Vec<f64>| -> Vec<(f64, f64)> {
+        quantiles.iter().map(|&q| (q, pct(v, q))).collect()
+    };
+    let mut charts = [
+        proprio_plot::LineChart::new(
+            "Actuator 1 position: real (solid) vs simulated (dashed), recorded plans replayed",
+            "quantile",
+            "normalised position",
+        ),
+        proprio_plot::LineChart::new(
+            "Actuator 1 |load|: real (solid) vs simulated (dashed), recorded plans replayed",
+            "quantile",
+            "|Present Current| (counts of 2.69 mA)",
+        ),
+    ];
     println!("| object | signal | real p1 / p50 / p99 | sim p1 / p50 / p99 | real first state (median) | sim first state (median) | sim drops |");
     println!("|---|---|---|---|---|---|---|");
     for o in openhand_objects() {
@@ -163,6 +181,20 @@ fn main() {
         ));
         let re = real.get_mut(&o.name).unwrap();
         let re_first = real_first.get_mut(&o.name).unwrap();
+        let oi = yaw_rows.len() - 1;
+        for (chart, j) in charts.iter_mut().zip([0, 2]) {
+            let c = std::mem::replace(chart, proprio_plot::LineChart::new("", "", ""));
+            *chart = c
+                .series(
+                    proprio_plot::Series::new(format!("{} real", o.name), curve(&mut re[j]))
+                        .color(oi),
+                )
+                .series(
+                    proprio_plot::Series::new(format!("{} sim", o.name), curve(&mut sim[j]))
+                        .color(oi)
+                        .dashed(),
+                );
+        }
         for (j, name) in [
             "pos_1 (norm.)",
             "pos_2 (norm.)",
@@ -192,6 +224,18 @@ fn main() {
     println!("|---|---|---|");
     for r in yaw_rows {
         println!("{r}");
+    }
+    // FIGURES=DIR writes calibration_position.png and calibration_load.png there.
+    if let Ok(dir) = std::env::var("FIGURES") {
+        let dir = std::path::Path::new(&dir);
+        std::fs::create_dir_all(dir).unwrap();
+        for (chart, name) in charts
+            .iter()
+            .zip(["calibration_position.png", "calibration_load.png"])
+        {
+            chart.clone().size(1100, 700).save(&dir.join(name)).unwrap();
+            println!("wrote {}", dir.join(name).display());
+        }
     }
 }
 
