@@ -142,10 +142,13 @@ const WHY_WE_DIFFER: &str = "**Why our numbers differ from the paper's.** The pa
 tables come from 5,010 episodes recorded on its real hand; ours come from the simulator \
 (`crates/sim`), whose physics is not tuned toward the paper. Its measured limits \
 (`crates/sim/README.md`, \"Does shape reach the signals?\"): with one pre-defined plan a \
-Random Forest reaches about 56 % with 50 training episodes per object and any feature set, \
-with a new random plan per episode it stays at chance; simulated objects rotate in hand far \
-more than real ones; the proximal links stay on their open stops, so adding the actuator \
-angles to the torques gains nothing (on the paper's hand it is the largest gain). The \
+Random Forest on angles and torques reaches about 31 % of windows and 33 % of episodes \
+(chance 12.5 %) with 50 training episodes per object, and with a new random plan per episode \
+it stays near chance. Grasp drift and in-hand rotation match the recordings (\
+`crates/sim/CALIBRATION.md`), but adding the actuator angles to the torques gains nothing: \
+the simulated servos lag their goal under load as the real ones do, so with one shared plan \
+the zero-referenced angle is the plan minus a scaled copy of the torque (on the paper's hand \
+the angles are the largest gain). The \
 `quick` protocol trains on far less (see the provenance): fewer episodes, one training \
 window per episode, few epochs, so the networks are undertrained and the curves are noisy. \
 The real recordings (experiment 10) are another hand's data with six other objects, long \
