@@ -169,8 +169,12 @@ fn test_plan() -> ActionPlan {
     PlanSource::Random { steps: 60, seed: 3 }.plan(0)
 }
 
-/// A small Random Forest on simulated episodes of `objects` (16 each, random start poses, the
-/// test plan), quick to train: window 30, the paper's raw zero-referenced angles and torques.
+/// A small Random Forest on simulated episodes of `objects` (16 each, the test plan), quick to
+/// train: window 30, the paper's raw zero-referenced angles and torques. Trained where the
+/// virtual hand places its object ([`centred`]), as the CLI's hand tests do, so that the tests
+/// check the live loop, not how far the model generalizes over start poses (with the
+/// simulator's random start poses one live episode of circular-140 was taken for circular-32
+/// about one run in four under `cargo test`).
 fn small_model(objects: &str) -> Recognizer {
     let objects = select_objects(objects).unwrap();
     let opts = SimOptions {
@@ -180,7 +184,7 @@ fn small_model(objects: &str) -> Recognizer {
         plans: proprio_sim::PlanSource::Replay(vec![test_plan()]),
         ..SimOptions::default()
     };
-    let (ds, _) = simulate(&proprio_sim::SimConfig::default(), &objects, &opts, &|| {}).unwrap();
+    let (ds, _) = simulate(&centred(), &objects, &opts, &|| {}).unwrap();
     let cfg = PipelineConfig {
         window: 30,
         stride: 2,
@@ -191,8 +195,8 @@ fn small_model(objects: &str) -> Recognizer {
     train(&ds, &cfg, &rf).unwrap().0
 }
 
-/// The virtual hand places the object at the centre of the start region (the training
-/// episodes' poses spread around it), so that one live episode per object is a fair test.
+/// The virtual hand places the object at the centre of the start region, and the models of
+/// these tests are trained there too.
 fn centred() -> proprio_sim::SimConfig {
     let mut c = proprio_sim::SimConfig::default();
     c.grasp.start_x = 0.0;
@@ -237,10 +241,15 @@ fn live_recognizes_the_object_in_the_virtual_hand() {
                 let off = all_off(&v);
                 (object, report, steps, off)
             })
+            // One live episode at a time: the virtual hand simulates at twice real time, and
+            // two of them at once beside the other tests fell behind on 2 cores, so that the
+            // states read at each step were not those the model was trained on.
+            .join()
+            .unwrap()
         })
         .collect();
     for r in runs {
-        let (object, report, steps, off) = r.join().unwrap();
+        let (object, report, steps, off) = r;
         assert!(report.error.is_none(), "{object}: {:?}", report.error);
         let last = report.last.as_ref().expect("a prediction");
         eprintln!(
