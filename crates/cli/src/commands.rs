@@ -108,10 +108,10 @@ pub fn train(
     pipeline: &PipelineArgs,
     columns: &DataArgs,
 ) -> Result<()> {
-    let trainer = model.trainer()?;
     let cfg = pipeline.config();
     cfg.validate()?;
     model.check_pipeline(&cfg)?;
+    let trainer = model.trainer(&cfg)?;
     let ds = load(data, columns)?;
     // Networks draw their own per-epoch bar.
     let pb = if is_network(trainer.kind()) {
@@ -265,10 +265,10 @@ pub fn cv(
     let Some(group) = columns.group_cols.first().cloned() else {
         bail!("cv needs --group-col COL: the metadata column whose groups (e.g. plans) are held out whole");
     };
-    let trainer = model.trainer()?;
     let cfg = pipeline.config();
     cfg.validate()?;
     model.check_pipeline(&cfg)?;
+    let trainer = model.trainer(&cfg)?;
     let ds = load(data, columns)?;
     let pb = bar(
         folds as u64,

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 pub use proprio_experiments::zoo::decoders;
 use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm, Trainer};
-use proprio_neural::{Network, NeuralParams};
+use proprio_neural::{Augment, Network, NeuralParams};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModelKind {
@@ -108,7 +108,11 @@ impl ModelArgs {
         Ok(())
     }
 
-    pub fn trainer(&self) -> anyhow::Result<Box<dyn Trainer>> {
+    /// The trainer of these flags for windows made by `cfg`.
+    pub fn trainer(
+        &self,
+        cfg: &proprio_recognition::PipelineConfig,
+    ) -> anyhow::Result<Box<dyn Trainer>> {
         Ok(match self.model {
             ModelKind::Rf => {
                 let mf = match self.max_features.as_str() {
@@ -170,6 +174,17 @@ impl ModelArgs {
                 }
                 if let Some(a) = &self.augment {
                     p = p.augment(a.parse()?);
+                }
+                // A delay shifts rows in time; rows of statistics are no time steps.
+                if !cfg.window_features.is_sequence() {
+                    if p.augment != Augment::None && self.augment.is_some() {
+                        anyhow::bail!(
+                            "--augment {}: the delay shifts windows in time, but --window-features {} gives statistics, not time steps: use --augment none",
+                            self.augment.as_deref().unwrap_or(""),
+                            cfg.window_features
+                        );
+                    }
+                    p = p.augment(Augment::None);
                 }
                 Box::new(p.check()?)
             }

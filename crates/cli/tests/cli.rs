@@ -322,6 +322,24 @@ fn model_errors_are_clear() {
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("pos2"), "{}", stderr(&o));
+    // A time delay asked for on windows of statistics.
+    let out = dir.path().join("stats.proprio");
+    let o = run(&[
+        "train",
+        "--data",
+        plain.to_str().unwrap(),
+        "--model",
+        "fcnn",
+        "--window-features",
+        "stats",
+        "--augment",
+        "delay",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--augment none"), "{}", stderr(&o));
+    assert!(!out.exists());
     // Corrupt and foreign model files.
     let mut bytes = std::fs::read(&model).unwrap();
     let n = bytes.len();
