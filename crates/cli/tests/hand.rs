@@ -59,8 +59,10 @@ fn fixture() -> &'static Fixture {
             ..SimOptions::default()
         };
         // Trained where the virtual hand of the recognition test places its object (centred),
-        // so that the test checks the live loop, not how far the model generalizes.
-        let centred_toml = "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\n";
+        // and with the re-tighten that `proprio live` does after the object has shifted, so
+        // that the test checks the live loop, not how far the model generalizes.
+        let centred_toml =
+            "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\nretighten_min_time = 0.3\n";
         let sim_cfg = proprio_sim::SimConfig::from_toml_overrides(centred_toml).unwrap();
         let (ds, _) = simulate(&sim_cfg, &objects, &opts, &|| {}).unwrap();
         let cfg = PipelineConfig {

@@ -48,8 +48,8 @@ fn simulate(dir: &Path, name: &str, episodes: usize, seed: u64) -> PathBuf {
 #[test]
 fn rf_on_simulated_paper_objects_is_well_above_chance_and_episodes_render() {
     let dir = tempfile::tempdir().unwrap();
-    let train = simulate(dir.path(), "train.parquet", 24, 11);
-    let test = simulate(dir.path(), "test.parquet", 8, 12);
+    let train = simulate(dir.path(), "train.parquet", 50, 11);
+    let test = simulate(dir.path(), "test.parquet", 20, 12);
     let model = dir.path().join("rf.proprio");
     run(&[
         "train",
@@ -75,13 +75,15 @@ fn rf_on_simulated_paper_objects_is_well_above_chance_and_episodes_render() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let vote = j["episodes"]["vote_accuracy"].as_f64().unwrap();
     let windows = j["windows"]["accuracy"].as_f64().unwrap();
-    eprintln!("RF on 8 simulated objects (24 training episodes each): windows {windows:.3}, vote {vote:.3}");
-    assert_eq!(j["episodes"]["count"].as_u64(), Some(64));
-    // Chance is 1/8: 16 or more of 64 episodes right by chance has probability < 0.005
-    // (binomial), so 0.25 is well above chance, not a tuned figure (the simulator's own
-    // accuracy at 50/10 episodes per object is in crates/sim/README.md).
-    assert!(vote >= 0.25, "vote accuracy {vote}");
-    assert!(windows >= 0.2, "window accuracy {windows}");
+    eprintln!("RF on 8 simulated objects (50 training episodes each): windows {windows:.3}, vote {vote:.3}");
+    assert_eq!(j["episodes"]["count"].as_u64(), Some(160));
+    // Chance is 1/8: 32 or more of 160 episodes right by chance has probability < 0.005
+    // (binomial), so 0.2 is well above chance, not a tuned figure. The simulator gives 0.22-0.30
+    // at 50/10 episodes per object over four seed pairs (crates/sim/README.md, "Does shape
+    // reach the signals?"), 0.281 here; smaller test sets scatter too much for a test (at 24/8
+    // episodes per object it fell to chance for one seed pair).
+    assert!(vote >= 0.2, "vote accuracy {vote}");
+    assert!(windows >= 0.18, "window accuracy {windows}");
 
     // The picture of a test episode: a PNG with the requested frames.
     let png = dir.path().join("episode.png");

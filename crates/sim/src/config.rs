@@ -20,7 +20,20 @@ pub struct SimSection {
     pub contact_frequency: f64,
     pub friction_in_bias_pass: bool,
     pub warmstart_joints: bool,
+    pub finger_joints: FingerJoints,
     pub gravity: f64,
+}
+
+/// How the finger chains are jointed in rapier.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FingerJoints {
+    /// Impulse (constraint) joints (the default): the links may separate by ≈ 0.3 mm at a joint
+    /// under a grasp load.
+    Impulse,
+    /// Reduced-coordinate multibody joints: the links stay exactly connected, but rapier's
+    /// contacts with multibody links let grasps creep (crates/sim/README.md, Known limitations).
+    Multibody,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,6 +100,7 @@ pub struct GraspSection {
     pub load_threshold: f64,
     pub close_timeout: f64,
     pub retighten_time: f64,
+    pub retighten_min_time: f64,
     pub retighten_max: f64,
     pub settle_time: f64,
     pub still_window: f64,

@@ -165,8 +165,9 @@ pub fn grasp(hand: &mut Hand) -> bool {
                 ramping = true;
             }
         }
-        if !ramping {
-            // both at the threshold or at their limit: what follows is the settle
+        if !ramping && t >= cfg.grasp.retighten_min_time - 1e-9 {
+            // both at the threshold or at their limit (and the minimum time is up): what
+            // follows is the settle
             break;
         }
         hand.run(tick);

@@ -19,7 +19,7 @@
 use rapier2d::prelude::*;
 
 use crate::actuator::Actuator;
-use crate::config::SimConfig;
+use crate::config::{FingerJoints, SimConfig};
 use crate::objects::{is_convex, ObjectSpec};
 
 /// One finger's bodies and colliders.
@@ -126,7 +126,9 @@ fn build_finger(
         )
         .translation(v(0.0, -f.proximal_length / 2.0))
         .mass(f.proximal_mass as f32)
-        .friction(f.link_friction as f32),
+        .friction(f.link_friction as f32)
+        // the proximal link never touches the palm it hangs from
+        .collision_groups(InteractionGroups::all().with_filter(Group::ALL.difference(PALM_GROUP))),
         Some(prox),
     );
     let j2 = [
@@ -174,16 +176,17 @@ fn build_finger(
             [-hi as f32, -lo as f32]
         }
     };
-    // The joints' Coulomb friction (pins and tendon routing): a velocity motor towards 0, solved
-    // implicitly, whose torque is capped at the friction torque. The springs and the viscous
-    // damping are applied explicitly in [`Hand::step`].
+    // The joints' Coulomb friction (pins and tendon routing), for impulse joints: a velocity
+    // motor towards 0, solved implicitly, whose torque is capped at the friction torque
+    // (multibody joints have rapier's own dry joint friction, set in `Hand::new`). The springs
+    // and, for impulse joints, the viscous damping are applied explicitly in [`Hand::step`].
     let joint = |a1: Vector, lo: f64, hi: f64| {
         let j = RevoluteJointBuilder::new()
             .local_anchor1(a1)
             .local_anchor2(v(0.0, 0.0))
             .contacts_enabled(false)
             .limits(limits(lo, hi));
-        if f.joint_friction > 0.0 {
+        if f.joint_friction > 0.0 && cfg.sim.finger_joints == FingerJoints::Impulse {
             j.motor_model(MotorModel::ForceBased)
                 .motor_velocity(0.0, FRICTION_GAIN)
                 .motor_max_force(f.joint_friction as f32)
@@ -191,20 +194,30 @@ fn build_finger(
             j
         }
     };
-    world.insert_impulse_joint(
-        palm,
-        prox,
-        joint(v(x0, 0.0), f.rest_angle_proximal, f.max_angle_proximal),
+    let proximal_joint = joint(v(x0, 0.0), f.rest_angle_proximal, f.max_angle_proximal);
+    let distal_joint = joint(
+        v(0.0, -f.proximal_length),
+        f.rest_angle_distal,
+        f.max_angle_distal,
     );
-    world.insert_impulse_joint(
-        prox,
-        dist,
-        joint(
-            v(0.0, -f.proximal_length),
-            f.rest_angle_distal,
-            f.max_angle_distal,
-        ),
-    );
+    match cfg.sim.finger_joints {
+        // Each finger is its own multibody, rooted at a fixed base where the palm holds it
+        // (one multibody for the whole hand costs ≈ 40 % more: its mass matrix couples both
+        // fingers' degrees of freedom in every contact constraint).
+        FingerJoints::Multibody => {
+            let base = world.insert_body(RigidBodyBuilder::fixed());
+            world
+                .insert_multibody_joint(base, prox, proximal_joint)
+                .expect("a finger chain is a tree");
+            world
+                .insert_multibody_joint(prox, dist, distal_joint)
+                .expect("a finger chain is a tree");
+        }
+        FingerJoints::Impulse => {
+            world.insert_impulse_joint(palm, prox, proximal_joint);
+            world.insert_impulse_joint(prox, dist, distal_joint);
+        }
+    }
     Finger {
         proximal: prox,
         distal: dist,
@@ -216,6 +229,9 @@ fn build_finger(
 /// Damping gain (N·m·s/rad) of the friction motor: large, so that below the friction torque the
 /// joint sticks; the cap makes it Coulomb friction.
 const FRICTION_GAIN: f32 = 1.0e3;
+
+/// The palm's collision group: the proximal links do not collide with it.
+const PALM_GROUP: Group = Group::GROUP_1;
 
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
@@ -242,10 +258,25 @@ impl Hand {
             RigidBodyBuilder::fixed(),
             ColliderBuilder::cuboid((h.palm_width / 2.0) as f32, (h.palm_thickness / 2.0) as f32)
                 .translation(v(0.0, h.palm_thickness / 2.0 + 0.004))
-                .friction(cfg.finger.link_friction as f32),
+                .friction(cfg.finger.link_friction as f32)
+                .collision_groups(InteractionGroups::all().with_memberships(PALM_GROUP)),
         );
         let f1 = build_finger(&mut world, &cfg, palm, 1.0);
         let f2 = build_finger(&mut world, &cfg, palm, -1.0);
+        if cfg.sim.finger_joints == FingerJoints::Multibody {
+            // The joints' viscous damping (implicit; it replaces rapier's default of
+            // 0.1 N·m·s/rad, 100× the finger's) and dry friction (MuJoCo's `frictionloss`).
+            let mbj = &mut world.multibody_joints;
+            for b in [f1.proximal, f1.distal, f2.proximal, f2.distal] {
+                let link = *mbj.rigid_body_link(b).expect("a finger link");
+                let mb = mbj
+                    .get_multibody_mut(link.multibody)
+                    .expect("its multibody");
+                let dof = mb.link(link.id).expect("its link").assembly_id();
+                mb.damping_mut()[dof] = cfg.finger.joint_damping as f32;
+                mb.frictions_mut()[dof] = cfg.finger.joint_friction as f32;
+            }
+        }
         let actuators = [Actuator::new(&cfg.actuator), Actuator::new(&cfg.actuator)];
         Hand {
             q_open: [cfg.finger.rest_angle_proximal, cfg.finger.rest_angle_distal],
@@ -305,11 +336,12 @@ impl Hand {
             self.cfg.tendon.pulley_radius_distal,
             self.cfg.tendon.spool_radius,
         );
-        let (k1, k2, cj) = (
-            f.spring_stiffness_proximal,
-            f.spring_stiffness_distal,
-            f.joint_damping,
-        );
+        // Multibody joints carry the viscous damping themselves (set in `Hand::new`).
+        let cj = match self.cfg.sim.finger_joints {
+            FingerJoints::Multibody => 0.0,
+            FingerJoints::Impulse => f.joint_damping,
+        };
+        let (k1, k2) = (f.spring_stiffness_proximal, f.spring_stiffness_distal);
         // Spring rest angles: open stop − preload.
         let rest = [
             f.rest_angle_proximal - f.spring_preload,

@@ -24,7 +24,7 @@ pub mod plan;
 pub mod render;
 
 pub use actuator::{Actuator, Registers};
-pub use config::SimConfig;
+pub use config::{FingerJoints, SimConfig};
 pub use episode::{run_episode, EndReason, EpisodeOptions, SimEpisode};
 pub use generate::{channels, simulate, SimOptions, Summary};
 pub use hand::Hand;

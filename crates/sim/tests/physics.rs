@@ -52,43 +52,48 @@ fn free_finger_settles_at_the_tendon_spring_equilibrium() {
     // (a softer distal spring so that at the second goal both joints leave their stops before the
     // finger reaches the palm; no joint friction, which the analytic equilibrium leaves out: with
     // it the finger stops anywhere within ±friction/stiffness of this point)
-    let cfg = SimConfig::from_toml_overrides(
-        "[sim]\ngravity = 0.0\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\njoint_friction = 0.0\n",
-    )
+    // Both joint models: the multibody one carries the joint damping in rapier's implicit
+    // damping, which must replace rapier's default (0.1 N·m·s/rad, with which this finger has
+    // not settled after 12 s).
+    for joints in ["impulse", "multibody"] {
+        let cfg = SimConfig::from_toml_overrides(&format!(
+        "[sim]\ngravity = 0.0\nfinger_joints = \"{joints}\"\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\njoint_friction = 0.0\n",
+    ))
     .unwrap();
-    for g in [0.4, 1.2] {
-        let mut h = Hand::new(&cfg);
-        h.actuators[0].goal = g;
-        h.run(6000);
-        let (tension, dq) = analytic(&cfg, g);
-        let st = h.finger_state(0);
-        let sim_dq = [
-            st.q[0] - cfg.finger.rest_angle_proximal,
-            st.q[1] - cfg.finger.rest_angle_distal,
-        ];
-        eprintln!(
-            "goal {g}: T sim {:.4} analytic {:.4}; dq sim {:?} analytic {:?}",
-            h.tension[0], tension, sim_dq, dq
-        );
-        assert!(
-            (h.tension[0] - tension).abs() < 0.02 * tension,
-            "tension {} vs {tension}",
-            h.tension[0]
-        );
-        for j in 0..2 {
-            if dq[j] > 0.0 {
-                assert!(
-                    (sim_dq[j] - dq[j]).abs() < 0.02 * dq[j],
-                    "joint {j}: {} vs {}",
-                    sim_dq[j],
-                    dq[j]
-                );
-            } else {
-                assert!(
-                    sim_dq[j].abs() < 0.01,
-                    "joint {j} should rest on its stop: {}",
-                    sim_dq[j]
-                );
+        for g in [0.4, 1.2] {
+            let mut h = Hand::new(&cfg);
+            h.actuators[0].goal = g;
+            h.run(6000);
+            let (tension, dq) = analytic(&cfg, g);
+            let st = h.finger_state(0);
+            let sim_dq = [
+                st.q[0] - cfg.finger.rest_angle_proximal,
+                st.q[1] - cfg.finger.rest_angle_distal,
+            ];
+            eprintln!(
+                "{joints}, goal {g}: T sim {:.4} analytic {:.4}; dq sim {:?} analytic {:?}",
+                h.tension[0], tension, sim_dq, dq
+            );
+            assert!(
+                (h.tension[0] - tension).abs() < 0.02 * tension,
+                "tension {} vs {tension}",
+                h.tension[0]
+            );
+            for j in 0..2 {
+                if dq[j] > 0.0 {
+                    assert!(
+                        (sim_dq[j] - dq[j]).abs() < 0.02 * dq[j],
+                        "joint {j}: {} vs {}",
+                        sim_dq[j],
+                        dq[j]
+                    );
+                } else {
+                    assert!(
+                        sim_dq[j].abs() < 0.01,
+                        "joint {j} should rest on its stop: {}",
+                        sim_dq[j]
+                    );
+                }
             }
         }
     }
