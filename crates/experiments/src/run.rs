@@ -181,7 +181,7 @@ fn hash_of(v: &impl Serialize) -> String {
 /// Part of the cache's name: bump it whenever a change to the simulator, the pipeline or a
 /// classifier's training changes what a unit computes, so that a rerun in an old folder starts
 /// afresh instead of mixing old results with new. 2: the simulator without friction in the
-/// position pass and the networks' delay augmentation (Dec 2026).
+/// position pass and the networks' delay augmentation (Dec 2026). 3: multibody finger joints.
 const CACHE_GENERATION: u32 = 3;
 
 impl Runner {

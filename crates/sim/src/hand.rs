@@ -11,9 +11,12 @@
 //! stretch `e = r_s·θ − r₁·(q₁ − q₁⁰) − r₂·(q₂ − q₂⁰) − slack`, tension `T = max(0, k·e + c·ė)`
 //! for `e > 0` (unilateral, stiff, damped), joint torques `τ₁ = r₁·T`, `τ₂ = r₂·T` (applied as
 //! equal and opposite torques on the two bodies of each joint), and the spool load `r_s·T`.
-//! Joint springs (rest angle = open stop − preload) and viscous damping are applied as explicit
-//! torques each step, like the tendon; each joint's Coulomb friction is a rapier joint motor
-//! (velocity 0, torque capped at the friction torque); the joint limits are the finger's stops.
+//! Each finger is a rapier multibody (reduced coordinates: the links cannot come apart) rooted
+//! at a fixed base on the palm. Joint springs (rest angle = open stop − preload) are applied as
+//! explicit torques each step, like the tendon; the viscous damping and the Coulomb friction are
+//! rapier's implicit multibody damping and dry joint friction; the joint limits are the finger's
+//! stops. (`finger_joints = "impulse"`: constraint joints, explicit damping, and the friction as
+//! a joint motor with velocity 0 and its torque capped at the friction torque.)
 //! The object's shape reaches the actuators only through contacts, the links and the tendons.
 
 use rapier2d::prelude::*;
