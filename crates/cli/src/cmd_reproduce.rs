@@ -110,10 +110,10 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub seed: u64,
     /// Simulated training episodes per object
-    #[arg(long, default_value_t = 20, value_name = "N")]
+    #[arg(long, default_value_t = 50, value_name = "N")]
     pub train_episodes: usize,
     /// Simulated test episodes per object
-    #[arg(long, default_value_t = 5, value_name = "N")]
+    #[arg(long, default_value_t = 10, value_name = "N")]
     pub test_episodes: usize,
     /// Window length w
     #[arg(long, default_value_t = 50, value_name = "W")]

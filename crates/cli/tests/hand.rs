@@ -39,6 +39,13 @@ struct Fixture {
     centred: PathBuf,
 }
 
+/// The tests that run a virtual hand take turns: each virtual hand simulates in real time, and
+/// several at once on 2 cores fall behind.
+fn one_hand_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
@@ -68,7 +75,10 @@ fn fixture() -> &'static Fixture {
         let cfg = PipelineConfig {
             window: 30,
             stride: 2,
-            window_features: WindowFeatures::Raw,
+            // Statistics of each window, not its raw states: the live loop's timing shifts the
+            // states by a step here and there, which a forest on raw windows of the 50 mm disc
+            // took for the 11.5 mm one about one run in four; the statistics do not mind.
+            window_features: WindowFeatures::Stats,
             ..PipelineConfig::default()
         };
         let rf = RandomForest::params().n_trees(50).check().unwrap();
@@ -197,6 +207,7 @@ fn help_lists_the_hand_commands() {
 
 #[test]
 fn live_recognizes_the_object_in_the_virtual_hand_and_saves_the_episode() {
+    let _turn = one_hand_at_a_time();
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     let hand = VirtualHandProcess::start(
@@ -301,6 +312,7 @@ fn record(port: &str, label: &str, episodes: &str, out: &Path) -> Output {
 
 #[test]
 fn record_writes_episodes_that_train_accepts() {
+    let _turn = one_hand_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rec.parquet");
     // Two objects, one after the other into the same file, appending.
@@ -376,6 +388,7 @@ fn lines_of(child: &mut Child) -> mpsc::Receiver<String> {
 
 #[test]
 fn ctrl_c_stops_live_and_record_with_torque_off() {
+    let _turn = one_hand_at_a_time();
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     let hand = VirtualHandProcess::start(dir.path(), &["--object", "cyl30", "--speed", "2"]);
@@ -450,6 +463,7 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
 
 #[test]
 fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
+    let _turn = one_hand_at_a_time();
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     // Servo 2 reports overload 8 s (simulated) after torque on: during the plan (the grasp,

@@ -18,9 +18,10 @@ pub struct DemoOptions {
     /// Folder for train.parquet, test.parquet and model.proprio.
     pub out: PathBuf,
     pub seed: u64,
-    /// Simulated training episodes per object (default 20).
+    /// Simulated training episodes per object (default 50: the simulator's signals carry little
+    /// shape, and 20 per object left the vote near chance).
     pub train_episodes: usize,
-    /// Simulated test episodes per object (default 5).
+    /// Simulated test episodes per object (default 10).
     pub test_episodes: usize,
     /// Window length `w` (default 50: 52 windows vote in each 100-step episode).
     pub window: usize,
@@ -33,8 +34,8 @@ impl DemoOptions {
         DemoOptions {
             out: out.into(),
             seed: 0,
-            train_episodes: 20,
-            test_episodes: 5,
+            train_episodes: 50,
+            test_episodes: 10,
             window: 50,
             model: ModelKind::Rf,
         }

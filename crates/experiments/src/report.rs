@@ -142,10 +142,12 @@ const WHY_WE_DIFFER: &str = "**Why our numbers differ from the paper's.** The pa
 tables come from 5,010 episodes recorded on its real hand; ours come from the simulator \
 (`crates/sim`), whose physics is not tuned toward the paper. Its measured limits \
 (`crates/sim/README.md`, \"Does shape reach the signals?\"): with one pre-defined plan a \
-Random Forest on angles and torques reaches about 31 % of windows and 33 % of episodes \
-(chance 12.5 %) with 50 training episodes per object, and with a new random plan per episode \
-it stays near chance. Grasp drift and in-hand rotation match the recordings (\
-`crates/sim/CALIBRATION.md`), but adding the actuator angles to the torques gains nothing: \
+Random Forest on angles and torques reaches about 25 % of windows and 26 % of episodes \
+(chance 12.5 %; four seed pairs, 21-30 %) with 50 training episodes per object, and with a \
+new random plan per episode it stays near chance. Grasps hold still as on the hand and the \
+actuator positions and loads fall in the recordings' ranges (`crates/sim/CALIBRATION.md`; the \
+first state's load is half the real one, and some replays spin the object), but adding the \
+actuator angles to the torques gains nothing: \
 the simulated servos lag their goal under load as the real ones do, so with one shared plan \
 the zero-referenced angle is the plan minus a scaled copy of the torque (on the paper's hand \
 the angles are the largest gain). The \

@@ -188,7 +188,9 @@ fn small_model(objects: &str) -> Recognizer {
     let cfg = PipelineConfig {
         window: 30,
         stride: 2,
-        window_features: WindowFeatures::Raw,
+        // Statistics of each window: robust to the live loop's timing shifting the states a step
+        // (as in crates/cli/tests/hand.rs).
+        window_features: WindowFeatures::Stats,
         ..PipelineConfig::default()
     };
     let rf = RandomForest::params().n_trees(50).check().unwrap();
