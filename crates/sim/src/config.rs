@@ -28,12 +28,12 @@ pub struct SimSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FingerJoints {
-    /// Impulse (constraint) joints (the default): the links may separate by ≈ 0.3 mm at a joint
-    /// under a grasp load.
-    Impulse,
-    /// Reduced-coordinate multibody joints: the links stay exactly connected, but rapier's
-    /// contacts with multibody links let grasps creep (crates/sim/README.md, Known limitations).
+    /// Reduced-coordinate multibody joints (the default), one multibody per finger: the links
+    /// stay exactly connected, so one solver substep suffices.
     Multibody,
+    /// Impulse (constraint) joints, the earlier model: the links may separate by ≈ 0.3 mm at a
+    /// joint under a grasp load at 1 ms substeps (use `solver_iterations = 2`).
+    Impulse,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -205,7 +205,7 @@ fn build_finger(
     );
     match cfg.sim.finger_joints {
         // Each finger is its own multibody, rooted at a fixed base where the palm holds it
-        // (one multibody for the whole hand costs ≈ 40 % more: its mass matrix couples both
+        // (one multibody for the whole hand cost ≈ 10 % more: its mass matrix couples both
         // fingers' degrees of freedom in every contact constraint).
         FingerJoints::Multibody => {
             let base = world.insert_body(RigidBodyBuilder::fixed());
