@@ -252,3 +252,52 @@ fn same_seed_gives_the_identical_dataset() {
     let (c, _) = simulate(&cfg, &objects, &other, &|| {}).unwrap();
     assert_ne!(a, c);
 }
+
+/// Multibody finger joints keep the links connected under load: with both fingers squeezing a
+/// held disc, each distal link's joint sits where the proximal link's end is (within 10 µm),
+/// where rapier's impulse joints open by tenths of a millimetre at one substep of 2 ms.
+#[test]
+fn multibody_finger_links_stay_connected_under_load() {
+    let gap = |joints: &str| -> f64 {
+        let cfg = SimConfig::from_toml_overrides(&format!(
+            "[sim]\nfinger_joints = \"{joints}\"\nsolver_iterations = 1\n"
+        ))
+        .unwrap();
+        let mut h = Hand::new(&cfg);
+        let block = openhand_objects()[0].scaled("block", 1.6); // a 48 mm disc
+        h.insert_object(object_shape(&block), [0.0, -0.09, 0.0]);
+        h.actuators[0].goal = 1.5;
+        h.actuators[1].goal = 1.5;
+        h.run(2000);
+        let mut worst = 0.0f64;
+        for f in &h.fingers {
+            let p = &h.world.bodies[f.proximal];
+            let d = &h.world.bodies[f.distal];
+            let a = p.rotation().angle() as f64;
+            let l = cfg.finger.proximal_length;
+            let end = [
+                p.translation().x as f64 + l * a.sin(),
+                p.translation().y as f64 - l * a.cos(),
+            ];
+            let o = d.translation();
+            worst = worst.max((o.x as f64 - end[0]).hypot(o.y as f64 - end[1]));
+        }
+        assert!(
+            h.tension[0] > 50.0,
+            "the finger should be loaded: {} N",
+            h.tension[0]
+        );
+        worst
+    };
+    let (multibody, impulse) = (gap("multibody"), gap("impulse"));
+    eprintln!(
+        "distal joint gap under load: multibody {:.6} mm, impulse {:.4} mm",
+        multibody * 1e3,
+        impulse * 1e3
+    );
+    assert!(multibody < 1e-5, "multibody joint gap {multibody} m");
+    assert!(
+        impulse > multibody,
+        "impulse {impulse} vs multibody {multibody}"
+    );
+}
