@@ -99,16 +99,21 @@ fn free_finger_settles_at_the_tendon_spring_equilibrium() {
     }
 }
 
-#[test]
-fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
-    let cfg = SimConfig::default();
-    let mut h = Hand::new(&cfg);
-    // a held (immovable) block between the fingers
-    let block = openhand_objects()[0].scaled("block", 1.6); // a 48 mm disc
+/// Both fingers closing (goals 1.5 rad) on a held, immovable 48 mm disc, after `steps` steps.
+fn squeezing_a_held_disc(cfg: &SimConfig, steps: usize) -> Hand {
+    let mut h = Hand::new(cfg);
+    let block = openhand_objects()[0].scaled("block", 1.6);
     h.insert_object(object_shape(&block), [0.0, -0.09, 0.0]);
     h.actuators[0].goal = 1.5;
     h.actuators[1].goal = 1.5;
-    h.run(4000);
+    h.run(steps);
+    h
+}
+
+#[test]
+fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
+    let cfg = SimConfig::default();
+    let h = squeezing_a_held_disc(&cfg, 4000);
     for i in 0..2 {
         let expect = cfg.tendon.spool_radius * h.tension[i];
         let tau = h.actuators[i].torque;
@@ -263,12 +268,7 @@ fn multibody_finger_links_stay_connected_under_load() {
             "[sim]\nfinger_joints = \"{joints}\"\nsolver_iterations = 1\n"
         ))
         .unwrap();
-        let mut h = Hand::new(&cfg);
-        let block = openhand_objects()[0].scaled("block", 1.6); // a 48 mm disc
-        h.insert_object(object_shape(&block), [0.0, -0.09, 0.0]);
-        h.actuators[0].goal = 1.5;
-        h.actuators[1].goal = 1.5;
-        h.run(2000);
+        let h = squeezing_a_held_disc(&cfg, 2000);
         let mut worst = 0.0f64;
         for f in &h.fingers {
             let p = &h.world.bodies[f.proximal];
