@@ -1,8 +1,9 @@
 //! Diagnostic: contact state of a grasp (penetration, normal impulse) over a zero-action hold.
 use proprio_sim::episode::grasped_hand;
 use proprio_sim::hand::{object_shape, Hand};
-use proprio_sim::*;
 use rand::SeedableRng;
+
+mod common;
 
 fn report(h: &Hand) {
     let o = h.object.as_ref().unwrap();
@@ -42,14 +43,11 @@ fn report(h: &Hand) {
 }
 
 fn main() {
-    let name = std::env::args().nth(1).unwrap_or_else(|| "sqr".into());
-    let seed: u64 = std::env::args()
-        .nth(2)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(4);
-    let over = std::env::args().nth(3).unwrap_or_default();
-    let cfg = SimConfig::from_toml_overrides(&over.replace(';', "\n")).unwrap();
-    let o = select_objects(&name).unwrap();
+    let common::ExampleArgs {
+        objects: o,
+        n: seed,
+        cfg,
+    } = common::example_args("sqr", 4);
     let shape = object_shape(&o[0]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (h, _) = grasped_hand(&cfg, &shape, &mut rng);

@@ -6,20 +6,18 @@
 
 use proprio_sim::episode::grasped_hand;
 use proprio_sim::hand::object_shape;
-use proprio_sim::*;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
+mod common;
+
 fn main() {
-    let objects = std::env::args().nth(1).unwrap_or_else(|| "openhand".into());
-    let seeds: u64 = std::env::args()
-        .nth(2)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(4);
-    let over = std::env::args().nth(3).unwrap_or_default();
-    let cfg = SimConfig::from_toml_overrides(&over.replace(';', "\n")).unwrap();
+    let common::ExampleArgs {
+        objects,
+        n: seeds,
+        cfg,
+    } = common::example_args("openhand", 4);
     let t0 = std::time::Instant::now();
-    let objects = select_objects(&objects).unwrap();
     let jobs: Vec<(usize, u64)> = (0..objects.len())
         .flat_map(|o| (1..=seeds).map(move |s| (o, s)))
         .collect();

@@ -12,15 +12,14 @@ use proprio_sim::hand::{object_shape, Hand};
 use proprio_sim::*;
 use rand::{Rng, SeedableRng};
 
+mod common;
+
 fn main() {
-    let objects = std::env::args().nth(1).unwrap_or_else(|| "paper".into());
-    let seeds: u64 = std::env::args()
-        .nth(2)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(4);
-    let over = std::env::args().nth(3).unwrap_or_default();
-    let cfg = SimConfig::from_toml_overrides(&over.replace(';', "\n")).unwrap();
-    let objects = select_objects(&objects).unwrap();
+    let common::ExampleArgs {
+        objects,
+        n: seeds,
+        cfg,
+    } = common::example_args("paper", 4);
     let g = &cfg.grasp;
     let (mut gs, mut gw, mut es, mut ew) = (0.0, 0.0, 0.0, 0.0);
     let mut n = 0usize;
