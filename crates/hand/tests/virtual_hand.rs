@@ -199,8 +199,8 @@ fn small_model(objects: &str) -> Recognizer {
 
 /// The virtual hand places the object at the centre of the start region, and the models of
 /// these tests are trained there too, with the re-tighten that the live grasp does once the
-/// object has shifted (without it the simulated grasps close less than the live ones, and a
-/// 50 mm disc was taken for the 11.5 mm one about one run in three).
+/// object has shifted (without it the simulated grasps close less than the live ones, and the
+/// CLI's live test took the 50 mm disc for the 11.5 mm one about one run in three).
 fn centred() -> proprio_sim::SimConfig {
     let mut c = proprio_sim::SimConfig::default();
     c.grasp.start_x = 0.0;
