@@ -48,6 +48,7 @@ impl DataArgs {
             torques: self.torque_cols.clone(),
             actions: self.action_cols.clone(),
             signals: self.signal_cols.clone(),
+            truth: Vec::new(),
             groups: self.group_cols.clone(),
             order: self.order_col.clone(),
         }

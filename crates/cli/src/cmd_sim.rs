@@ -54,9 +54,40 @@ pub struct SimulateArgs {
     /// Output dataset (.parquet)
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// Replay every episode of this recording from its own start instead (the object pose,
+    /// first-state loads, target positions and time stamps as recorded); the output has the
+    /// recording's ids, labels, channel names and units. Needs the column flags below, e.g.
+    /// for the OpenHand recordings: --episode-col episode --label-col object --group-col plan
+    /// --angle-cols actuator_pos_1,actuator_pos_2 --torque-cols actuator_load_1,actuator_load_2
+    /// --action-cols action_1,action_2 --target-cols target_pos_1,target_pos_2 --pose-cols
+    /// object_x_m,object_y_m,object_yaw_rad --tip-cols tip_force_1,tip_force_2 --time-col time_s
+    #[arg(long, value_name = "REC", conflicts_with_all = ["actions", "plans"])]
+    pub replay: Option<PathBuf>,
+    #[command(flatten)]
+    pub data: crate::args::DataArgs,
+    #[command(flatten)]
+    pub replay_cols: crate::cmd_replay::ReplayColArgs,
 }
 
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
+    if let Some(rec) = &args.replay {
+        // a replay simulates the recording's own objects unless --objects names others
+        let objects = if args.objects == "paper" {
+            "all"
+        } else {
+            args.objects.as_str()
+        };
+        return crate::cmd_replay::simulate_replay(
+            rec,
+            &args.data,
+            &args.replay_cols,
+            objects,
+            args.steps,
+            args.seed,
+            args.config.as_deref(),
+            &args.out,
+        );
+    }
     let cfg = match &args.config {
         Some(p) => SimConfig::from_file(p)?,
         None => SimConfig::default(),

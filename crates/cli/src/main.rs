@@ -4,6 +4,7 @@
 
 mod args;
 mod cmd_hand;
+mod cmd_replay;
 mod cmd_reproduce;
 mod cmd_sim;
 mod commands;
@@ -106,6 +107,10 @@ enum Command {
     Simulate(cmd_sim::SimulateArgs),
     /// Draw a simulated episode: the hand, tendons and object over a strip of frames
     Render(cmd_sim::RenderArgs),
+    /// Compare replayed episodes with their recordings, step by step (NRMSE per channel)
+    Fidelity(cmd_replay::FidelityArgs),
+    /// Fit the simulator's parameters to a recording by replaying it (CMA-ES)
+    Calibrate(cmd_replay::CalibrateArgs),
     /// Emulate the hand's two servos on a pseudo-terminal, moved by the physics simulator
     VirtualHand(cmd_hand::VirtualHandArgs),
     /// Recognize the object in a hand live: grasp, run an action plan, stop when certain
@@ -183,6 +188,8 @@ fn main() -> ExitCode {
         ),
         Command::Simulate(args) => cmd_sim::simulate(&args),
         Command::Render(args) => cmd_sim::render(&args),
+        Command::Fidelity(args) => cmd_replay::fidelity(&args),
+        Command::Calibrate(args) => cmd_replay::calibrate(&args),
         Command::VirtualHand(args) => cmd_hand::finish(cmd_hand::virtual_hand(&args)),
         Command::Live(args) => cmd_hand::finish(cmd_hand::live(&args)),
         Command::Record(args) => cmd_hand::finish(cmd_hand::record(&args)),

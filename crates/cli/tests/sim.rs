@@ -128,3 +128,194 @@ fn rf_on_simulated_paper_objects_is_well_above_chance_and_episodes_render() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no episode `nope`"), "{err}");
 }
+
+const OPENHAND: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/openhand/train.csv.gz"
+);
+
+/// The column flags of the OpenHand recordings for a replay.
+const REPLAY_COLS: [&str; 20] = [
+    "--episode-col",
+    "episode",
+    "--label-col",
+    "object",
+    "--group-col",
+    "plan",
+    "--angle-cols",
+    "actuator_pos_1,actuator_pos_2",
+    "--torque-cols",
+    "actuator_load_1,actuator_load_2",
+    "--action-cols",
+    "action_1,action_2",
+    "--target-cols",
+    "target_pos_1,target_pos_2",
+    "--pose-cols",
+    "object_x_m,object_y_m,object_yaw_rad",
+    "--tip-cols",
+    "tip_force_1,tip_force_2",
+    "--time-col",
+    "time_s",
+];
+
+/// A small recording cut from the shared one: the first `per_object` episodes of each object
+/// in plans 6 and 7, their first 41 rows.
+fn small_recording(dir: &Path, per_object: usize) -> PathBuf {
+    use std::io::{BufRead, Write};
+    let gz = flate2::read::GzDecoder::new(std::fs::File::open(OPENHAND).unwrap());
+    let mut lines = std::io::BufReader::new(gz).lines();
+    let header = lines.next().unwrap().unwrap();
+    let h: Vec<&str> = header.split(',').collect();
+    let col = |n: &str| h.iter().position(|c| *c == n).unwrap();
+    let (ce, co, cp, cs) = (col("episode"), col("object"), col("plan"), col("step"));
+    let out = dir.join("small.csv");
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&out).unwrap());
+    writeln!(w, "{header}").unwrap();
+    let mut taken: std::collections::BTreeMap<(String, String), Vec<String>> = Default::default();
+    for line in lines {
+        let line = line.unwrap();
+        let f: Vec<&str> = line.split(',').collect();
+        if !(f[cp] == "6" || f[cp] == "7") || f[cs].parse::<usize>().unwrap() > 40 {
+            continue;
+        }
+        let eps = taken.entry((f[co].into(), f[cp].into())).or_default();
+        if !eps.iter().any(|e| e == f[ce]) {
+            if eps.len() == per_object {
+                continue;
+            }
+            eps.push(f[ce].into());
+        }
+        writeln!(w, "{line}").unwrap();
+    }
+    out
+}
+
+fn fails(args: &[&str]) -> String {
+    let o = proprio().args(args).output().unwrap();
+    assert!(!o.status.success(), "proprio {args:?} should fail");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn replayed_and_real_recordings_are_read_by_the_same_models_and_compared() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = small_recording(dir.path(), 2);
+    let rec_s = rec.to_str().unwrap();
+    let replay = dir.path().join("replay.parquet");
+    let mut args = vec![
+        "simulate",
+        "--replay",
+        rec_s,
+        "--steps",
+        "40",
+        "--out",
+        replay.to_str().unwrap(),
+    ];
+    args.extend(REPLAY_COLS);
+    let o = run(&args);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("of 24 recorded"), "{said}");
+
+    // a model trained on the replay reads the recording, and the other way round
+    let data_cols = &REPLAY_COLS[..12];
+    for (train, test) in [
+        (replay.to_str().unwrap(), rec_s),
+        (rec_s, replay.to_str().unwrap()),
+    ] {
+        let model = dir.path().join("m.proprio");
+        let mut a = vec![
+            "train",
+            "--data",
+            train,
+            "--out",
+            model.to_str().unwrap(),
+            "--window",
+            "20",
+            "--stride",
+            "5",
+            "--trees",
+            "20",
+        ];
+        a.extend(data_cols);
+        run(&a);
+        let mut a = vec![
+            "eval",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            test,
+            "--json",
+        ];
+        a.extend(data_cols);
+        let o = run(&a);
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        // episodes shorter than the window are skipped (real drops, replay drops)
+        assert!(j["episodes"]["count"].as_u64().unwrap() >= 12, "{j}");
+    }
+
+    // fidelity: a table, JSON, and figures
+    let plots = dir.path().join("plots");
+    let mut a = vec![
+        "fidelity",
+        "--real",
+        rec_s,
+        "--sim",
+        replay.to_str().unwrap(),
+        "--json",
+        "--plots",
+        plots.to_str().unwrap(),
+        "--overlays",
+        "1",
+    ];
+    a.extend(REPLAY_COLS);
+    let o = run(&a);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["channels"].as_array().unwrap().len(), 7);
+    // with the default parameters the load-matching grasp loses some objects (CALIBRATION.md)
+    assert!(j["overall"]["pairs"].as_u64().unwrap() >= 12, "{}", j["overall"]);
+    let load = j["overall"]["nrmse"][2]["median"].as_f64().unwrap();
+    assert!(load.is_finite() && load > 0.0, "{load}");
+    assert!(plots.join("scatter_load.png").exists());
+    assert!(plots.join("overlay_sqr_0.png").exists());
+
+    // bad input: each error says what to fix
+    let mut a = vec!["simulate", "--replay", rec_s, "--out", "x.parquet"];
+    a.extend(&REPLAY_COLS[..12]);
+    let e = fails(&a);
+    assert!(e.contains("--target-cols"), "{e}");
+    let mut a = vec!["simulate", "--replay", rec_s, "--out", "x.parquet"];
+    a.extend(&REPLAY_COLS[..18]);
+    a.extend(["--time-col", "stamp"]);
+    let e = fails(&a);
+    assert!(e.contains("stamp"), "{e}");
+    let mut a = vec![
+        "simulate",
+        "--replay",
+        rec_s,
+        "--objects",
+        "cyl30,sqr",
+        "--out",
+        "x.parquet",
+    ];
+    a.extend(REPLAY_COLS);
+    let e = fails(&a);
+    assert!(
+        e.contains("does not know") && e.contains("known objects: cyl30, sqr"),
+        "{e}"
+    );
+    let mut a = vec![
+        "calibrate",
+        "--real",
+        rec_s,
+        "--fit-plans",
+        "6-2",
+        "--check-plans",
+        "7",
+        "--out",
+        "h.toml",
+    ];
+    a.extend(REPLAY_COLS);
+    let e = fails(&a);
+    assert!(e.contains("--fit-plans") && e.contains("empty"), "{e}");
+    assert!(!Path::new("x.parquet").exists() && !Path::new("h.toml").exists());
+}

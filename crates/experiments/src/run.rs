@@ -461,6 +461,7 @@ pub fn read_openhand(path: &Path) -> Result<Dataset> {
             torques: s(&["actuator_load_1", "actuator_load_2"]),
             actions: s(&["action_1", "action_2"]),
             signals: vec![],
+            truth: vec![],
             groups: s(&["plan"]),
             order: None,
         },

@@ -6,6 +6,7 @@
 //! failed or interrupted plot never leaves a half-written figure.
 //!
 //! * [`LineChart`]: series of points, each with an optional spread band (mean ± std).
+//! * [`Panels`]: several line charts on one page.
 //! * [`Heatmap`]: a labelled matrix with its values written in the cells (confusion matrices).
 //! * [`draw`]: a bare drawing area for custom pictures (the simulator's hand renderer).
 //!
@@ -171,6 +172,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     pub spread: Option<Vec<f64>>,
     pub dashed: bool,
+    /// Markers only, no line (a scatter plot).
+    pub points_only: bool,
     /// Palette index of the line (default: the series' position in the chart).
     pub color: Option<usize>,
 }
@@ -182,6 +185,7 @@ impl Series {
             points,
             spread: None,
             dashed: false,
+            points_only: false,
             color: None,
         }
     }
@@ -202,6 +206,65 @@ impl Series {
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
         self
+    }
+
+    /// Draws the markers without a line between them (a scatter plot).
+    pub fn points_only(mut self) -> Self {
+        self.points_only = true;
+        self
+    }
+}
+
+/// Several line charts on one page, in a grid of `columns` columns, under one title.
+#[derive(Debug, Clone)]
+pub struct Panels {
+    pub title: String,
+    pub charts: Vec<LineChart>,
+    pub columns: usize,
+    pub size: (u32, u32),
+}
+
+impl Panels {
+    pub fn new(charts: Vec<LineChart>, columns: usize) -> Self {
+        Panels {
+            title: String::new(),
+            charts,
+            columns: columns.max(1),
+            size: (1400, 900),
+        }
+    }
+
+    pub fn title(mut self, t: impl Into<String>) -> Self {
+        self.title = t.into();
+        self
+    }
+
+    pub fn size(mut self, w: u32, h: u32) -> Self {
+        self.size = (w, h);
+        self
+    }
+}
+
+impl Figure for Panels {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn paint<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let area = if self.title.is_empty() {
+            area.clone()
+        } else {
+            area.titled(&self.title, (FAMILY, 26)).map_err(s)?
+        };
+        let rows = self.charts.len().div_ceil(self.columns).max(1);
+        for (chart, cell) in self
+            .charts
+            .iter()
+            .zip(area.split_evenly((rows, self.columns)))
+        {
+            chart.paint(&cell)?;
+        }
+        Ok(())
     }
 }
 
@@ -341,7 +404,14 @@ impl Figure for LineChart {
                     .map_err(s)?;
             }
             let style = c.stroke_width(2);
-            let drawn = if series.dashed {
+            let drawn = if series.points_only {
+                chart.draw_series(
+                    series
+                        .points
+                        .iter()
+                        .map(|&p| Circle::new(p, 4, c.mix(0.6).filled())),
+                )
+            } else if series.dashed {
                 chart.draw_series(DashedLineSeries::new(
                     series.points.iter().copied(),
                     8,
@@ -357,9 +427,11 @@ impl Figure for LineChart {
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                 });
-            chart
-                .draw_series(series.points.iter().map(|&p| Circle::new(p, 3, c.filled())))
-                .map_err(s)?;
+            if !series.points_only {
+                chart
+                    .draw_series(series.points.iter().map(|&p| Circle::new(p, 3, c.filled())))
+                    .map_err(s)?;
+            }
         }
         chart
             .configure_series_labels()

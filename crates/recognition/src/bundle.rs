@@ -5,7 +5,6 @@
 //! after it `u32`, header length `u64`, header (JSON, readable with any tool), classifier
 //! length `u64`, classifier bytes (their layout belongs to the model kind).
 
-use std::io::Write;
 use std::path::Path;
 
 use proprio_models::{Classifier, ModelError};
@@ -163,17 +162,8 @@ fn take_block<'a>(rest: &mut &'a [u8]) -> Option<&'a [u8]> {
 /// Writes `bytes` to `path` through a temporary file in the same directory, so that a crash
 /// or an error never leaves a half-written file under the final name.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RecognitionError> {
-    let err = |e: std::io::Error| RecognitionError::Bundle {
+    proprio_data::io::write_atomic(path, bytes).map_err(|e| RecognitionError::Bundle {
         path: path.display().to_string(),
         message: format!("cannot write: {e}"),
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-    tmp.write_all(bytes).map_err(err)?;
-    tmp.as_file().sync_all().map_err(err)?;
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    Ok(())
+    })
 }

@@ -127,6 +127,65 @@ pub struct EpisodeSection {
     pub max_excursion: f64,
 }
 
+/// How a recorded episode is replayed (`proprio simulate --replay`): the camera-to-palm
+/// transform of the recorded object pose and the units of the recorded tip forces.
+///
+/// Palm frame from camera frame: `x = s·x_cam + camera_dx`, `y = camera_dy − y_cam`,
+/// `yaw = s·yaw_cam + camera_dyaw + yaw_offsets[object]`, with `s = −1` when
+/// `camera_mirror_x` (the recorder's y grows away from the palm; mirroring x is the same as
+/// swapping the two fingers). The yaw keeps the sign of x although y is flipped: the recorder
+/// swapped the marker's x and y (a reflection) but took the yaw from the unswapped rotation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplaySection {
+    pub camera_dx: f64,
+    pub camera_dy: f64,
+    pub camera_dyaw: f64,
+    pub camera_mirror_x: bool,
+    /// Per object: the yaw of its outline's frame relative to its marker (rad).
+    #[serde(default)]
+    pub yaw_offsets: std::collections::BTreeMap<String, f64>,
+    /// Recorded tip-force units per newton of pad normal force.
+    pub tip_force_per_newton: f64,
+    /// Physics steps of a replayed interval: the recorded time stamps are followed, but an
+    /// interval is clamped to this range (s), so a stalled recorder cannot stall the replay.
+    pub min_interval: f64,
+    pub max_interval: f64,
+}
+
+impl ReplaySection {
+    fn sign(&self) -> f64 {
+        if self.camera_mirror_x {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+
+    /// Palm-frame pose of a camera-frame pose of `object`.
+    pub fn camera_to_palm(&self, object: &str, p: [f64; 3]) -> [f64; 3] {
+        let s = self.sign();
+        let off = self.yaw_offsets.get(object).copied().unwrap_or(0.0);
+        [
+            s * p[0] + self.camera_dx,
+            self.camera_dy - p[1],
+            s * p[2] + self.camera_dyaw + off,
+        ]
+    }
+
+    /// Camera-frame pose of a palm-frame pose (the inverse of [`Self::camera_to_palm`]).
+    pub fn palm_to_camera(&self, object: &str, p: [f64; 3]) -> [f64; 3] {
+        let s = self.sign();
+        let off = self.yaw_offsets.get(object).copied().unwrap_or(0.0);
+        let yaw = s * (p[2] - self.camera_dyaw - off);
+        [
+            s * (p[0] - self.camera_dx),
+            self.camera_dy - p[1],
+            (yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+        ]
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorSection {
@@ -149,6 +208,7 @@ pub struct SimConfig {
     pub grasp: GraspSection,
     pub episode: EpisodeSection,
     pub sensor: SensorSection,
+    pub replay: ReplaySection,
 }
 
 impl Default for SimConfig {
@@ -222,6 +282,12 @@ impl SimConfig {
                 return Err(SimError::Config(format!("{k} must be positive, got {v}")));
             }
         }
+        if !(self.replay.min_interval > 0.0 && self.replay.max_interval >= self.replay.min_interval)
+        {
+            return Err(SimError::Config(
+                "replay.min_interval must be positive and at most replay.max_interval".into(),
+            ));
+        }
         if self.episode.primitive_min_steps == 0
             || self.episode.primitive_max_steps < self.episode.primitive_min_steps
         {
@@ -246,5 +312,23 @@ mod tests {
         assert_eq!(c.tendon.stiffness, d.tendon.stiffness);
         assert!(SimConfig::from_toml_overrides("[tendon]\nbogus = 1\n").is_err());
         assert_eq!(d.substeps(), (0.1 / d.sim.dt).round() as usize);
+    }
+
+    #[test]
+    fn camera_transform_round_trips() {
+        for mirror in [false, true] {
+            let mut r = SimConfig::default().replay;
+            r.camera_mirror_x = mirror;
+            r.camera_dyaw = 0.3;
+            r.yaw_offsets.insert("sqr".into(), -0.2);
+            let cam = [0.004, 0.13, 2.5];
+            let palm = r.camera_to_palm("sqr", cam);
+            // the recorder's y grows away from the palm, the palm frame's y points to it
+            assert!((palm[1] - (r.camera_dy - 0.13)).abs() < 1e-12);
+            let back = r.palm_to_camera("sqr", palm);
+            for k in 0..3 {
+                assert!((back[k] - cam[k]).abs() < 1e-12, "{mirror} {k}: {back:?}");
+            }
+        }
     }
 }

@@ -69,7 +69,7 @@ impl Session {
     }
 }
 
-fn normal(rng: &mut impl Rng) -> f64 {
+pub(crate) fn normal(rng: &mut impl Rng) -> f64 {
     // Box–Muller
     let u1: f64 = rng.random::<f64>().max(1e-300);
     let u2: f64 = rng.random();
@@ -116,18 +116,24 @@ impl SimEpisode {
 /// Closes both actuators on the held object until each feels the load threshold, lets the object
 /// go, and settles. Returns whether both fingers hold it.
 pub fn grasp(hand: &mut Hand) -> bool {
+    let regs = Registers::from_config(&hand.cfg.actuator);
+    let threshold = hand.cfg.grasp.load_threshold * regs.torque_constant;
+    grasp_to(hand, [threshold; 2])
+}
+
+/// [`grasp`] with a load threshold (actuator torque, N·m) per actuator: a replayed episode
+/// closes each actuator to the load the real one recorded at its first state.
+pub fn grasp_to(hand: &mut Hand, threshold: [f64; 2]) -> bool {
     let cfg = hand.cfg.clone();
-    let regs = Registers::from_config(&cfg.actuator);
     // physics steps per close-loop tick of about 5 ms (5 at 1 ms, 3 at 2 ms)
     let tick = ((0.005 / cfg.sim.dt).round() as usize).max(1);
     let dt_tick = cfg.sim.dt * tick as f64;
-    let threshold = cfg.grasp.load_threshold * regs.torque_constant;
     let mut held = [false; 2];
     let mut t = 0.0;
     while t < cfg.grasp.close_timeout {
         for i in 0..2 {
             if !held[i] {
-                if hand.actuators[i].torque >= threshold && hand.object_touches(i) {
+                if hand.actuators[i].torque >= threshold[i] && hand.object_touches(i) {
                     // stop the ramp: the position loop now holds this goal (and the load)
                     held[i] = true;
                 } else {
@@ -158,7 +164,7 @@ pub fn grasp(hand: &mut Hand) -> bool {
     while t < cfg.grasp.retighten_time {
         let mut ramping = false;
         for i in 0..2 {
-            if hand.actuators[i].torque < threshold
+            if hand.actuators[i].torque < threshold[i]
                 && hand.actuators[i].goal < start[i] + cfg.grasp.retighten_max
             {
                 hand.actuators[i].goal += cfg.grasp.close_speed * dt_tick;
@@ -226,7 +232,7 @@ fn object_moved(p0: [f64; 3], p1: [f64; 3], cfg: &SimConfig) -> f64 {
     }
 }
 
-fn dropped_below(hand: &Hand) -> bool {
+pub(crate) fn dropped_below(hand: &Hand) -> bool {
     match hand.object_pose() {
         Some(p) => p[1] < hand.lowest_tip() - hand.cfg.episode.drop_below_tips,
         None => true,
@@ -256,6 +262,32 @@ pub fn grasped_hand(
     (None, g.max_attempts.max(1))
 }
 
+/// What the two servos report: Present Position and Present Current counts, after the
+/// encoder jitter and current noise of `[sensor]` when `noise` is given.
+pub(crate) fn sensor_counts(
+    hand: &Hand,
+    regs: &Registers,
+    mut noise: Option<&mut ChaCha8Rng>,
+) -> ([i64; 2], [i64; 2]) {
+    let s = &hand.cfg.sensor;
+    let mut pos = [0; 2];
+    let mut cur = [0; 2];
+    for i in 0..2 {
+        let a = &hand.actuators[i];
+        let (pn, cn) = match noise.as_deref_mut() {
+            Some(rng) => (
+                s.position_noise_counts * normal(rng),
+                s.current_noise_counts * normal(rng),
+            ),
+            None => (0.0, 0.0),
+        };
+        pos[i] = (regs.rad_to_counts(a.theta) as f64 + pn).round() as i64;
+        let current = a.torque / regs.torque_constant / regs.current_per_count;
+        cur[i] = (current + cn).round() as i64;
+    }
+    (pos, cur)
+}
+
 /// Records one state: sensor readings (quantised, noisy, with session errors), the action about
 /// to be applied, and the ground truth.
 fn record(
@@ -266,24 +298,12 @@ fn record(
     noise: &mut ChaCha8Rng,
     out: &mut Vec<f64>,
 ) {
-    let s = &hand.cfg.sensor;
+    let (pos_counts, cur_counts) = sensor_counts(hand, regs, opts.noise.then_some(noise));
     let mut angle = [0.0; 2];
     let mut torque = [0.0; 2];
     for i in 0..2 {
-        let a = &hand.actuators[i];
-        let (pn, cn) = if opts.noise {
-            (
-                s.position_noise_counts * normal(noise),
-                s.current_noise_counts * normal(noise),
-            )
-        } else {
-            (0.0, 0.0)
-        };
-        let pos_counts = (regs.rad_to_counts(a.theta) as f64 + pn).round() as i64;
-        angle[i] = regs.counts_to_rad(pos_counts) + opts.session.angle_offset[i];
-        let cur = a.torque / regs.torque_constant / regs.current_per_count;
-        let cur_counts = (cur + cn).round() as i64;
-        torque[i] = regs.current_counts_to_torque(cur_counts) * opts.session.torque_gain[i]
+        angle[i] = regs.counts_to_rad(pos_counts[i]) + opts.session.angle_offset[i];
+        torque[i] = regs.current_counts_to_torque(cur_counts[i]) * opts.session.torque_gain[i]
             + opts.session.torque_offset[i];
     }
     let pose = hand.object_pose().unwrap_or([f64::NAN; 3]);

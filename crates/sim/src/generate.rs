@@ -89,7 +89,8 @@ pub struct Summary {
     pub no_grasp: usize,
 }
 
-fn mix(x: u64) -> u64 {
+/// splitmix64: decorrelates seeds (`seed + i` gives unrelated streams).
+pub(crate) fn mix(x: u64) -> u64 {
     // splitmix64
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -433,6 +433,19 @@ impl Hand {
         })
     }
 
+    /// Contact force (N) between the object and finger `i` over the last step: the magnitude
+    /// of the total contact impulse on its links divided by the step.
+    pub fn contact_force(&self, i: usize) -> f64 {
+        let Some(o) = &self.object else { return 0.0 };
+        let impulse: f64 = self.fingers[i]
+            .colliders
+            .iter()
+            .filter_map(|&c| self.world.narrow_phase.contact_pair(o.collider, c))
+            .map(|p| p.total_impulse_magnitude() as f64)
+            .sum();
+        impulse / self.cfg.sim.dt
+    }
+
     /// Lowest fingertip y (m).
     pub fn lowest_tip(&self) -> f64 {
         self.finger_state(0).tip[1].min(self.finger_state(1).tip[1])

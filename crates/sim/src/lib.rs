@@ -12,16 +12,22 @@
 //! * [`plan`]: action plans (random primitives, replay from a file).
 //! * [`episode`]: grasp, manipulate, detect drops, record one episode.
 //! * [`generate`]: many episodes in parallel into a [`proprio_data::Dataset`].
+//! * [`replay`]: recorded episodes run again on the simulated hand, in the recording's units.
+//! * [`fidelity`]: how far a replay is from its recording, step by step (NRMSE per channel).
+//! * [`calibrate`]: fitting the `[CAL]` parameters to the recordings (CMA-ES).
 //! * [`render`]: pictures of episodes (the hand, its tendons and the object over chosen steps).
 
 pub mod actuator;
+pub mod calibrate;
 pub mod config;
 pub mod episode;
+pub mod fidelity;
 pub mod generate;
 pub mod hand;
 pub mod objects;
 pub mod plan;
 pub mod render;
+pub mod replay;
 
 pub use actuator::{Actuator, Registers};
 pub use config::{FingerJoints, SimConfig};
@@ -43,6 +49,12 @@ pub enum SimError {
     Object(String),
     #[error("action plan: {0}")]
     Plan(String),
+    #[error("replay: {0}")]
+    Replay(String),
+    #[error("fidelity: {0}")]
+    Fidelity(String),
+    #[error("calibration: {0}")]
+    Calibration(String),
     #[error("render: {0}")]
     Render(String),
     #[error("data: {0}")]

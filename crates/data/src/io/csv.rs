@@ -186,7 +186,7 @@ fn line_of(rec: &csv::ByteRecord) -> u64 {
     rec.position().map(|p| p.line()).unwrap_or(0)
 }
 
-/// Channels named by the column flags, in role order angles, torques, actions, signals.
+/// Channels named by the column flags, in role order angles, torques, actions, signals, truth.
 pub(crate) fn requested_channels(
     path: &Path,
     cols: &CsvColumns,
@@ -196,6 +196,7 @@ pub(crate) fn requested_channels(
         (&cols.torques, Role::Torque),
         (&cols.actions, Role::Action),
         (&cols.signals, Role::Signal),
+        (&cols.truth, Role::Truth),
     ]
     .into_iter()
     .flat_map(|(names, role)| names.iter().map(move |n| Channel::new(n.trim(), role)))

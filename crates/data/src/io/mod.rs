@@ -78,7 +78,7 @@ impl FromStr for Format {
 }
 
 /// Which columns of a table (CSV, or Parquet from elsewhere) hold what. Channel columns become
-/// channels in the order angles, torques, actions, signals, each list in the order given.
+/// channels in the order angles, torques, actions, signals, truth, each list in the order given.
 #[derive(Clone, Debug, Default)]
 pub struct CsvColumns {
     /// Episode id column; `None`: the whole file is one episode, named by the file stem.
@@ -89,6 +89,9 @@ pub struct CsvColumns {
     pub torques: Vec<String>,
     pub actions: Vec<String>,
     pub signals: Vec<String>,
+    /// Ground-truth columns (role `truth`: stored and written, never a feature), e.g. the
+    /// commanded targets, object pose and time stamps that `proprio simulate --replay` needs.
+    pub truth: Vec<String>,
     /// Columns constant within an episode (e.g. `plan`, `session`), kept in `Episode::meta`.
     pub groups: Vec<String>,
     /// Numeric column to sort steps by within an episode; `None`: file order.
@@ -102,6 +105,26 @@ pub struct ReadOptions {
     pub format: Option<Format>,
     /// Column names for CSV and for Parquet files without proprio metadata.
     pub columns: CsvColumns,
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory, renamed into place
+/// only when complete, so that an error or a crash never leaves a half-written file under the
+/// final name (the one home of this rule for whole-file writes; the Parquet writer streams into
+/// its own temporary file).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
+    use std::io::Write;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| DataError::io(dir, e))?;
+    tmp.write_all(bytes).map_err(|e| DataError::io(path, e))?;
+    tmp.as_file()
+        .sync_all()
+        .map_err(|e| DataError::io(path, e))?;
+    tmp.persist(path)
+        .map_err(|e| DataError::io(path, e.error))?;
+    Ok(())
 }
 
 /// Reads a dataset in any supported format, chosen by `opts.format` or else by extension.

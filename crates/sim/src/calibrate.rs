@@ -1,0 +1,629 @@
+//! Calibration (system identification): the simulator's `[CAL]` parameters fitted to the real
+//! recordings by replaying recorded episodes ([`crate::replay`]) and minimising their paired
+//! error ([`crate::fidelity`]) with CMA-ES (the `cmaes` crate).
+//!
+//! The loss of a parameter vector is the mean, over the fit episodes, of the mean NRMSE of the
+//! compared channels, each capped at [`NRMSE_CAP`] (so that one spinning replay cannot dominate),
+//! plus half the first-state object position error in units of 5 mm, plus one for each replay
+//! that drops where its recording did not. CMA-ES searches a box in
+//! which each parameter runs over `[lo, hi]` (logarithmically for scale parameters), started at
+//! the current configuration. Every evaluated point is appended to a cache file, so a
+//! calibration that is stopped and run again with the same seed reproduces the same points,
+//! finds their losses in the cache and goes on where it stopped.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use cmaes::{CMAESOptions, DVector};
+use proprio_data::Dataset;
+use serde::{Deserialize, Serialize};
+
+use crate::config::SimConfig;
+use crate::fidelity::{fidelity, FidelityReport};
+use crate::objects::ObjectSpec;
+use crate::replay::{replay, ReplayColumns, ReplayOptions};
+use crate::SimError;
+
+/// Each channel's NRMSE enters the loss capped at this value.
+pub const NRMSE_CAP: f64 = 3.0;
+/// The first-state object position error enters the loss in units of this (m), capped at
+/// [`NRMSE_CAP`], with this weight: the NRMSE is zero-referenced and does not see where the
+/// grasp put the object.
+pub const START_SCALE: f64 = 0.005;
+pub const START_WEIGHT: f64 = 0.5;
+
+/// One fitted parameter: its key in the configuration (`section.name`) and its range.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Parameter {
+    pub key: &'static str,
+    pub lo: f64,
+    pub hi: f64,
+    /// Searched on a logarithmic scale.
+    pub log: bool,
+}
+
+const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
+    Parameter { key, lo, hi, log }
+}
+
+/// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` and those
+/// the contact physics needs (pad friction, contact compliance, joint friction), and the camera
+/// transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
+pub const PARAMETERS: [Parameter; 13] = [
+    p("tendon.stiffness", 3000.0, 200000.0, true),
+    p("tendon.spool_radius", 0.005, 0.012, false),
+    p("tendon.pulley_radius_proximal", 0.004, 0.014, false),
+    p("tendon.pulley_radius_distal", 0.003, 0.012, false),
+    p("finger.spring_stiffness_proximal", 0.005, 1.0, true),
+    p("finger.spring_stiffness_distal", 0.01, 1.5, true),
+    p("finger.spring_preload", 0.0, 1.0, false),
+    p("finger.pad_friction", 0.3, 2.0, false),
+    p("finger.joint_friction", 0.0003, 0.03, true),
+    p("sim.contact_frequency", 50.0, 5000.0, true),
+    p("hand.base_separation", 0.055, 0.085, false),
+    p("replay.camera_dx", -0.01, 0.01, false),
+    p("replay.camera_dy", 0.02, 0.06, false),
+];
+
+impl Parameter {
+    /// The box coordinate (0..1) of a value.
+    pub fn to_unit(&self, v: f64) -> f64 {
+        let u = if self.log {
+            (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln())
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        };
+        u.clamp(0.0, 1.0)
+    }
+
+    /// The value of a box coordinate (clamped to the box).
+    pub fn from_unit(&self, u: f64) -> f64 {
+        let u = u.clamp(0.0, 1.0);
+        if self.log {
+            (self.lo.ln() + u * (self.hi.ln() - self.lo.ln())).exp()
+        } else {
+            self.lo + u * (self.hi - self.lo)
+        }
+    }
+}
+
+fn lookup<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    key.split('.').try_fold(v, |v, k| v.get(k))
+}
+
+/// The value of `key` (`section.name`) in `cfg`.
+pub fn get(cfg: &SimConfig, key: &str) -> Result<f64, SimError> {
+    let v = toml::Value::try_from(cfg).map_err(|e| SimError::Config(e.to_string()))?;
+    lookup(&v, key)
+        .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+        .ok_or_else(|| SimError::Config(format!("no numeric parameter `{key}`")))
+}
+
+/// `cfg` with the parameters set to `values` (keys of `params`).
+pub fn with_values(
+    cfg: &SimConfig,
+    params: &[Parameter],
+    values: &[f64],
+) -> Result<SimConfig, SimError> {
+    let mut v = toml::Value::try_from(cfg).map_err(|e| SimError::Config(e.to_string()))?;
+    for (p, &x) in params.iter().zip(values) {
+        let (section, name) = p
+            .key
+            .split_once('.')
+            .ok_or_else(|| SimError::Config(format!("parameter `{}` has no section", p.key)))?;
+        let slot = v
+            .get_mut(section)
+            .and_then(|s| s.get_mut(name))
+            .ok_or_else(|| SimError::Config(format!("no parameter `{}`", p.key)))?;
+        *slot = toml::Value::Float(x);
+    }
+    let cfg: SimConfig = v
+        .try_into()
+        .map_err(|e: toml::de::Error| SimError::Config(e.to_string()))?;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// The TOML overrides that set `params` to `values`, plus `extra` (key, TOML value) pairs,
+/// one `[section]` table per section in order of first appearance.
+pub fn overrides_toml(params: &[Parameter], values: &[f64], extra: &[(&str, String)]) -> String {
+    let mut sections: Vec<(String, Vec<String>)> = Vec::new();
+    let entries = params
+        .iter()
+        .zip(values)
+        .map(|(p, x)| (p.key, format!("{x:.6e}")))
+        .chain(extra.iter().map(|(k, v)| (*k, v.clone())));
+    for (key, value) in entries {
+        let (s, name) = key.split_once('.').unwrap_or(("", key));
+        let line = format!("{name} = {value}");
+        match sections.iter_mut().find(|(n, _)| n == s) {
+            Some((_, lines)) => lines.push(line),
+            None => sections.push((s.to_string(), vec![line])),
+        }
+    }
+    sections
+        .iter()
+        .map(|(s, lines)| format!("[{s}]\n{}\n", lines.join("\n")))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The loss of a fidelity report (see the module documentation).
+pub fn loss(report: &FidelityReport) -> f64 {
+    let mut total = 0.0;
+    for p in &report.pairs {
+        let v: Vec<f64> = p.nrmse.iter().flatten().map(|x| x.min(NRMSE_CAP)).collect();
+        let mean = if v.is_empty() {
+            NRMSE_CAP
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        // where the grasp put the object, against where the camera saw it
+        let start = (p.start_offset / START_SCALE).min(NRMSE_CAP);
+        total += mean
+            + START_WEIGHT * start
+            + if p.sim_dropped && !p.real_dropped {
+                1.0
+            } else {
+                0.0
+            };
+    }
+    // replays that never grasped count as the worst
+    total += NRMSE_CAP * report.unmatched_real.len() as f64;
+    total / (report.pairs.len() + report.unmatched_real.len()).max(1) as f64
+}
+
+/// Replays `real` under `cfg` and scores it against the recording.
+pub fn evaluate(
+    cfg: &SimConfig,
+    real: &Dataset,
+    cols: &ReplayColumns,
+    objects: &[ObjectSpec],
+    opts: &ReplayOptions,
+) -> Result<FidelityReport, SimError> {
+    let (sim, _) = replay(cfg, real, cols, objects, opts, &|| {})?;
+    if sim.is_empty() {
+        // no replay grasped its object: every episode is unmatched (the worst loss)
+        return Ok(FidelityReport {
+            channels: crate::fidelity::CHANNELS
+                .iter()
+                .map(|c| c.to_string())
+                .collect(),
+            steps: opts.steps,
+            overall: crate::fidelity::summarize(std::iter::empty()),
+            per_object: Default::default(),
+            pairs: Vec::new(),
+            unmatched_real: real.episodes.iter().map(|e| e.id.clone()).collect(),
+            unmatched_sim: Vec::new(),
+        });
+    }
+    fidelity(real, &sim, cols, opts.steps)
+}
+
+/// Sensor noise from the recordings' residuals: the σ of the current and of the position
+/// readings, in counts, from the second differences of every episode's first `steps` states
+/// (robust: 1.4826 · median |Δ²x| / √6, which white noise of σ gives, and smooth motion barely
+/// changes at 10 Hz).
+pub fn sensor_noise(
+    real: &Dataset,
+    cols: &ReplayColumns,
+    counts_per_normalized: f64,
+    steps: usize,
+) -> Result<(f64, f64), SimError> {
+    let find = |n: &str| {
+        real.channel_index(n)
+            .ok_or_else(|| SimError::Calibration(format!("the recording has no channel `{n}`")))
+    };
+    let loads = [find(&cols.torques[0])?, find(&cols.torques[1])?];
+    let angles = [find(&cols.angles[0])?, find(&cols.angles[1])?];
+    let sigma = |chans: [usize; 2], scale: f64| {
+        let mut d2 = Vec::new();
+        for e in &real.episodes {
+            for &c in &chans {
+                let x: Vec<f64> = e.channel(c).take(steps + 1).collect();
+                d2.extend(
+                    x.windows(3)
+                        .map(|w| ((w[2] - 2.0 * w[1] + w[0]) * scale).abs()),
+                );
+            }
+        }
+        d2.sort_by(f64::total_cmp);
+        if d2.is_empty() {
+            f64::NAN
+        } else {
+            1.4826 * d2[d2.len() / 2] / 6f64.sqrt()
+        }
+    };
+    Ok((sigma(loads, 1.0), sigma(angles, counts_per_normalized)))
+}
+
+/// The servo's lag per unit of load in the recordings, rad per N·m: the least-squares slope of
+/// `target(t − 1) − position(t)` (the goal in force when state t is read) on |load(t)|, over
+/// the states from the third on (the first two hold the close's load).
+pub fn servo_lag_per_torque(
+    real: &Dataset,
+    cols: &ReplayColumns,
+    cfg: &SimConfig,
+    steps: usize,
+) -> Result<f64, SimError> {
+    let regs = crate::actuator::Registers::from_config(&cfg.actuator);
+    let find = |n: &str| {
+        real.channel_index(n)
+            .ok_or_else(|| SimError::Calibration(format!("the recording has no channel `{n}`")))
+    };
+    let (mut sx, mut sy, mut sxx, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..2 {
+        let (a, l, g) = (
+            find(&cols.angles[i])?,
+            find(&cols.torques[i])?,
+            find(&cols.targets[i])?,
+        );
+        for e in &real.episodes {
+            for t in 3..e.len().min(steps + 1) {
+                let lag = regs.normalized_to_rad(e.state(t - 1)[g] - e.state(t)[a]);
+                let tau = e.state(t)[l].abs() * regs.current_per_count * regs.torque_constant;
+                if lag.is_finite() && tau.is_finite() {
+                    sx += tau;
+                    sy += lag;
+                    sxx += tau * tau;
+                    sxy += tau * lag;
+                    n += 1.0;
+                }
+            }
+        }
+    }
+    let var = sxx - sx * sx / n;
+    if n < 10.0 || var <= 0.0 {
+        return Err(SimError::Calibration(
+            "too few states to identify the servo's lag".into(),
+        ));
+    }
+    Ok((sxy - sx * sy / n) / var)
+}
+
+/// The Position P Gain that gives the simulated servo the recordings' lag per N·m (the
+/// simulated lag is τ / (τ_stall · kp), and kp is proportional to the gain).
+pub fn servo_p_gain(cfg: &SimConfig, lag_per_torque: f64) -> f64 {
+    let a = crate::actuator::Actuator::new(&cfg.actuator);
+    let sim = 1.0 / (cfg.actuator.stall_torque * a.kp());
+    cfg.actuator.position_p_gain * sim / lag_per_torque
+}
+
+/// How to calibrate.
+#[derive(Debug, Clone)]
+pub struct CalibrationOptions {
+    pub generations: usize,
+    /// CMA-ES population; `None`: its default (4 + 3 ln d).
+    pub population: Option<usize>,
+    /// Initial step in box coordinates (each parameter's range is 1).
+    pub sigma: f64,
+    pub seed: u64,
+    pub replay: ReplayOptions,
+    /// Evaluation cache (JSON lines); `None`: no cache, no resume.
+    pub cache: Option<PathBuf>,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        CalibrationOptions {
+            generations: 30,
+            population: None,
+            sigma: 0.15,
+            seed: 0,
+            replay: ReplayOptions::default(),
+            cache: None,
+        }
+    }
+}
+
+/// What a calibration found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    pub parameters: Vec<Parameter>,
+    pub initial: Vec<f64>,
+    pub fitted: Vec<f64>,
+    pub loss_initial: f64,
+    pub loss_fitted: f64,
+    /// `replay.camera_mirror_x` chosen (the lower loss at the start of the two settings), and
+    /// the loss of each setting (unmirrored, mirrored) at the start.
+    pub camera_mirror_x: bool,
+    pub mirror_losses: [f64; 2],
+    pub evaluations: usize,
+    /// Evaluations whose loss came from the cache.
+    pub cached: usize,
+    pub generations: usize,
+    /// Best loss after each generation.
+    pub history: Vec<f64>,
+}
+
+/// One evaluated point. The point and the loss are stored as their bits too, so that a resumed
+/// run finds exactly the points (and gets exactly the losses) that it asks for again.
+#[derive(Serialize, Deserialize)]
+struct CacheLine {
+    x: Vec<f64>,
+    loss: f64,
+    x_bits: Vec<u64>,
+    loss_bits: u64,
+}
+
+fn cache_key(x: &[f64]) -> Vec<u64> {
+    x.iter().map(|v| v.to_bits()).collect()
+}
+
+/// Fits `PARAMETERS` of `base` to the episodes of `real` (the fit set). `progress(generation,
+/// best loss)` is called after each generation.
+pub fn calibrate(
+    base: &SimConfig,
+    real: &Dataset,
+    cols: &ReplayColumns,
+    objects: &[ObjectSpec],
+    opts: &CalibrationOptions,
+    progress: &mut dyn FnMut(usize, f64),
+) -> Result<Calibration, SimError> {
+    if real.is_empty() {
+        return Err(SimError::Calibration("no episodes to fit".into()));
+    }
+    if opts.generations == 0 {
+        return Err(SimError::Calibration(
+            "generations must be at least 1".into(),
+        ));
+    }
+    // Which way the camera's x runs is a discrete choice: take the better one at the start.
+    let mut mirror_losses = [0.0; 2];
+    for (k, mirror) in [false, true].into_iter().enumerate() {
+        let mut c = base.clone();
+        c.replay.camera_mirror_x = mirror;
+        mirror_losses[k] = loss(&evaluate(&c, real, cols, objects, &opts.replay)?);
+    }
+    let mut base = base.clone();
+    base.replay.camera_mirror_x = mirror_losses[1] < mirror_losses[0];
+    let base = &base;
+    let params = PARAMETERS.to_vec();
+    let initial: Vec<f64> = params
+        .iter()
+        .map(|p| get(base, p.key))
+        .collect::<Result<_, _>>()?;
+    let mut cache: HashMap<Vec<u64>, f64> = HashMap::new();
+    if let Some(path) = &opts.cache {
+        if let Ok(text) = std::fs::read_to_string(path) {
+            for (i, line) in text.lines().enumerate() {
+                // a line cut short by an interrupted run is ignored
+                if let Ok(c) = serde_json::from_str::<CacheLine>(line) {
+                    cache.insert(c.x_bits, f64::from_bits(c.loss_bits));
+                } else if i + 1 < text.lines().count() {
+                    return Err(SimError::Calibration(format!(
+                        "{}:{}: not a cache line; remove the file to start afresh",
+                        path.display(),
+                        i + 1
+                    )));
+                }
+            }
+        }
+    }
+    let mut cache_file = match &opts.cache {
+        Some(path) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .map_err(|e| SimError::Calibration(format!("{}: {e}", path.display())))?,
+        ),
+        None => None,
+    };
+    let mut evaluations = 0;
+    let mut cached = 0;
+    let failure: std::cell::RefCell<Option<SimError>> = Default::default();
+    let mut eval = |x: &[f64]| -> f64 {
+        evaluations += 1;
+        if let Some(&l) = cache.get(&cache_key(x)) {
+            cached += 1;
+            return l;
+        }
+        let values: Vec<f64> = params.iter().zip(x).map(|(p, &u)| p.from_unit(u)).collect();
+        let l = match with_values(base, &params, &values)
+            .and_then(|cfg| evaluate(&cfg, real, cols, objects, &opts.replay))
+        {
+            Ok(r) => loss(&r),
+            Err(e) => {
+                failure.borrow_mut().get_or_insert(e);
+                f64::INFINITY
+            }
+        };
+        cache.insert(cache_key(x), l);
+        if let Some(f) = cache_file.as_mut() {
+            let line = serde_json::to_string(&CacheLine {
+                x: x.to_vec(),
+                loss: l,
+                x_bits: cache_key(x),
+                loss_bits: l.to_bits(),
+            })
+            .expect("a cache line serializes");
+            let _ = writeln!(f, "{line}");
+        }
+        l
+    };
+    let start: Vec<f64> = params
+        .iter()
+        .zip(&initial)
+        .map(|(p, &v)| p.to_unit(v))
+        .collect();
+    let loss_initial = eval(&start);
+    if let Some(e) = failure.borrow_mut().take() {
+        return Err(e);
+    }
+    let mut best = (start.clone(), loss_initial);
+    let mut history = Vec::new();
+    {
+        let objective = |x: &DVector<f64>| {
+            let v: Vec<f64> = x.iter().map(|u| u.clamp(0.0, 1.0)).collect();
+            // points outside the box cost their distance to it, so that the search stays inside
+            let outside: f64 = x.iter().map(|u| (u - u.clamp(0.0, 1.0)).abs()).sum();
+            let l = eval(&v);
+            if l < best.1 {
+                best = (v, l);
+            }
+            l + outside
+        };
+        let mut options = CMAESOptions::new(start.clone(), opts.sigma)
+            .seed(opts.seed)
+            .max_generations(opts.generations);
+        if let Some(p) = opts.population {
+            options = options.population_size(p.max(2));
+        }
+        let mut state = options
+            .build(objective)
+            .map_err(|e| SimError::Calibration(format!("CMA-ES options: {e:?}")))?;
+        for g in 0..opts.generations {
+            let done = state.next();
+            let b = state
+                .overall_best_individual()
+                .map_or(f64::INFINITY, |i| i.value);
+            history.push(b);
+            progress(g + 1, b);
+            if done.is_some() {
+                break;
+            }
+        }
+    }
+    if let Some(e) = failure.into_inner() {
+        return Err(e);
+    }
+    let fitted: Vec<f64> = params
+        .iter()
+        .zip(&best.0)
+        .map(|(p, &u)| p.from_unit(u))
+        .collect();
+    Ok(Calibration {
+        parameters: params,
+        initial,
+        fitted,
+        loss_initial,
+        loss_fitted: best.1,
+        camera_mirror_x: base.replay.camera_mirror_x,
+        mirror_losses,
+        evaluations,
+        cached,
+        generations: history.len(),
+        history,
+    })
+}
+
+/// Parses a plan list such as `1-6`, `7` or `1,3,5-6`; an empty list is an error.
+pub fn parse_plans(text: &str) -> Result<Vec<String>, SimError> {
+    let mut out = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let bad = || {
+            SimError::Calibration(format!(
+                "plan range `{part}`: expected a number or a range such as 1-6"
+            ))
+        };
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b): (u32, u32) = (
+                    a.trim().parse().map_err(|_| bad())?,
+                    b.trim().parse().map_err(|_| bad())?,
+                );
+                if a > b {
+                    return Err(SimError::Calibration(format!(
+                        "plan range `{part}` is empty: {a} is after {b}"
+                    )));
+                }
+                out.extend((a..=b).map(|p| p.to_string()));
+            }
+            None => out.push(part.parse::<u32>().map_err(|_| bad())?.to_string()),
+        }
+    }
+    if out.is_empty() {
+        return Err(SimError::Calibration(format!(
+            "the plan list `{text}` names no plan"
+        )));
+    }
+    Ok(out)
+}
+
+/// The episodes of `ds` whose `key` (e.g. `plan`) is one of `values`, at most `per_object` of
+/// each object (spread evenly over its episodes, in file order); an empty selection is an
+/// error.
+pub fn select_episodes(
+    ds: &Dataset,
+    key: &str,
+    values: &[String],
+    per_object: Option<usize>,
+) -> Result<Dataset, SimError> {
+    let mut by_object: std::collections::BTreeMap<&str, Vec<usize>> = Default::default();
+    for (i, e) in ds.episodes.iter().enumerate() {
+        if e.get(key).is_some_and(|v| values.iter().any(|w| w == v)) {
+            by_object.entry(e.label.as_str()).or_default().push(i);
+        }
+    }
+    let mut chosen = Vec::new();
+    for idx in by_object.values() {
+        match per_object {
+            Some(k) if k < idx.len() => {
+                chosen.extend((0..k).map(|j| idx[j * idx.len() / k]));
+            }
+            _ => chosen.extend(idx),
+        }
+    }
+    chosen.sort_unstable();
+    if chosen.is_empty() {
+        return Err(SimError::Calibration(format!(
+            "no episode has {key} in {{{}}}",
+            values.join(", ")
+        )));
+    }
+    Ok(ds.subset(&chosen))
+}
+
+/// Writes `text` to `path` through a temporary file beside it.
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), SimError> {
+    Ok(proprio_data::io::write_atomic(path, text.as_bytes())?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_exist_and_map_to_their_box() {
+        let cfg = SimConfig::default();
+        for p in PARAMETERS {
+            let v = get(&cfg, p.key).unwrap();
+            assert!(
+                (p.lo..=p.hi).contains(&v),
+                "{}: default {v} outside [{}, {}]",
+                p.key,
+                p.lo,
+                p.hi
+            );
+            assert!((p.from_unit(p.to_unit(v)) - v).abs() <= 1e-9 * v.abs().max(1.0));
+        }
+        let values: Vec<f64> = PARAMETERS.iter().map(|p| p.from_unit(0.25)).collect();
+        let c = with_values(&cfg, &PARAMETERS, &values).unwrap();
+        for (p, v) in PARAMETERS.iter().zip(&values) {
+            assert_eq!(get(&c, p.key).unwrap(), *v);
+        }
+        let over = SimConfig::from_toml_overrides(&overrides_toml(
+            &PARAMETERS,
+            &values,
+            &[("sensor.current_noise_counts", "2.5".into())],
+        ))
+        .unwrap();
+        assert_eq!(over.sensor.current_noise_counts, 2.5);
+        for (p, v) in PARAMETERS.iter().zip(&values) {
+            assert!((get(&over, p.key).unwrap() - v).abs() <= 1e-6 * v.abs());
+        }
+    }
+
+    #[test]
+    fn plan_lists() {
+        assert_eq!(parse_plans("1-3,7").unwrap(), vec!["1", "2", "3", "7"]);
+        assert!(parse_plans("").is_err());
+        assert!(parse_plans("5-2")
+            .unwrap_err()
+            .to_string()
+            .contains("empty"));
+        assert!(parse_plans("a").is_err());
+    }
+}

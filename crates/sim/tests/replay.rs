@@ -1,0 +1,380 @@
+//! Replay, fidelity and calibration against the real OpenHand recordings
+//! (`shared/data/openhand/`, read only).
+
+use std::path::Path;
+
+use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
+use proprio_data::{Channel, Dataset, Episode, Role};
+use proprio_sim::calibrate::{calibrate, select_episodes, CalibrationOptions};
+use proprio_sim::fidelity::{fidelity, nrmse};
+use proprio_sim::replay::{replay, ReplayColumns, ReplayOptions};
+use proprio_sim::{openhand_objects, paper_objects, SimConfig};
+
+const FILE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/openhand/train.csv.gz"
+);
+
+fn columns(cols: &ReplayColumns) -> CsvColumns {
+    CsvColumns {
+        episode: Some("episode".into()),
+        label: Some("object".into()),
+        angles: cols.angles.to_vec(),
+        torques: cols.torques.to_vec(),
+        actions: cols.actions.clone(),
+        truth: cols.truth(),
+        groups: vec!["plan".into()],
+        ..Default::default()
+    }
+}
+
+/// One episode of each object of plan 7 (the recording is read once per test binary).
+fn recording() -> &'static Dataset {
+    static DS: std::sync::OnceLock<Dataset> = std::sync::OnceLock::new();
+    DS.get_or_init(|| {
+        let cols = ReplayColumns::openhand();
+        let opts = ReadOptions {
+            format: None,
+            columns: columns(&cols),
+        };
+        let all = read_dataset(Path::new(FILE), &opts).expect("the shared recordings load");
+        select_episodes(&all, "plan", &["7".into()], Some(1)).unwrap()
+    })
+}
+
+#[test]
+fn replay_round_trip_keeps_ids_labels_units_and_channels() {
+    let real = recording();
+    assert_eq!(real.len(), 6);
+    let cols = ReplayColumns::openhand();
+    let opts = ReplayOptions {
+        steps: 30,
+        seed: 3,
+        noise: true,
+    };
+    let (sim, summary) = replay(
+        &SimConfig::default(),
+        real,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(summary.episodes + summary.no_grasp.len(), real.len());
+    assert!(summary.episodes >= 5, "{summary:?}");
+    // same channel names, roles and order as the recording's columns
+    let names: Vec<&str> = sim.channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "actuator_pos_1",
+            "actuator_pos_2",
+            "actuator_load_1",
+            "actuator_load_2",
+            "action_1",
+            "action_2",
+            "target_pos_1",
+            "target_pos_2",
+            "time_s",
+            "object_x_m",
+            "object_y_m",
+            "object_yaw_rad",
+            "tip_force_1",
+            "tip_force_2"
+        ]
+    );
+    assert_eq!(sim.channels[0].role, Role::Angle);
+    assert_eq!(sim.channels[2].role, Role::Torque);
+    assert_eq!(sim.channels[4].role, Role::Action);
+    assert!(sim.channels[6..].iter().all(|c| c.role == Role::Truth));
+    assert_eq!(sim.classes, real.classes);
+    for e in &sim.episodes {
+        let r = real.episodes.iter().find(|x| x.id == e.id).unwrap();
+        assert_eq!(e.label, r.label);
+        assert_eq!(e.get("plan"), Some("7"));
+        assert!(e.len() <= 31 && e.len() <= r.len());
+        let ri = |n: &str| real.channel_index(n).unwrap();
+        let si = |n: &str| sim.channel_index(n).unwrap();
+        // units: the first position is the recorded one (same zero), loads are counts with the
+        // recording's sign, targets and time stamps are the recorded ones
+        for k in 1..=2 {
+            let p = format!("actuator_pos_{k}");
+            assert!((e.state(0)[si(&p)] - r.state(0)[ri(&p)]).abs() < 0.002);
+            let l = format!("actuator_load_{k}");
+            let (sl, rl) = (e.state(0)[si(&l)], r.state(0)[ri(&l)]);
+            assert!(
+                sl.signum() == rl.signum() && sl.abs() < 400.0,
+                "{l}: {sl} vs {rl}"
+            );
+            assert_eq!(sl, sl.round(), "loads are whole counts");
+        }
+        for t in 0..e.len() {
+            for n in ["target_pos_1", "time_s"] {
+                assert_eq!(e.state(t)[si(n)], r.state(t)[ri(n)]);
+            }
+        }
+        // the pose is in the recorder's frame (y about 0.12-0.14 m from the base marker, where
+        // the palm frame's is negative)
+        let y = e.state(0)[si("object_y_m")];
+        assert!((0.02..0.25).contains(&y), "{}: y {y}", e.id);
+        assert_eq!(e.get("source"), Some("proprio-sim replay"));
+    }
+    // the Parquet file reads back as it was written
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("replay.parquet");
+    write_parquet(&sim, &path).unwrap();
+    assert_eq!(read_dataset(&path, &ReadOptions::default()).unwrap(), sim);
+    // and the same seed gives the same replay
+    let (again, _) = replay(
+        &SimConfig::default(),
+        real,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &|| {},
+    )
+    .unwrap();
+    assert_eq!(again, sim);
+}
+
+#[test]
+fn replay_errors_name_the_missing_column_and_the_unknown_object() {
+    let real = recording();
+    let mut cols = ReplayColumns::openhand();
+    cols.targets[1] = "goal_2".into();
+    let e = replay(
+        &SimConfig::default(),
+        real,
+        &cols,
+        &openhand_objects(),
+        &ReplayOptions::default(),
+        &|| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`goal_2`") && e.contains("target"), "{e}");
+    let e = replay(
+        &SimConfig::default(),
+        real,
+        &ReplayColumns::openhand(),
+        &paper_objects(),
+        &ReplayOptions::default(),
+        &|| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("does not know") && e.contains("square") && e.contains("duck"),
+        "{e}"
+    );
+}
+
+/// A two-episode recording and its "replay", with values chosen so that the NRMSE can be
+/// computed by hand.
+fn tiny_pair() -> (Dataset, Dataset, ReplayColumns) {
+    let cols = ReplayColumns {
+        tips: None,
+        actions: vec![],
+        ..ReplayColumns::openhand()
+    };
+    let channels = cols.channels();
+    let n = channels.len();
+    // channels: pos1 pos2 load1 load2 tgt1 tgt2 time x y yaw
+    let state = |pos: f64, load: f64, tgt: f64, t: f64, x: f64, yaw: f64| {
+        vec![pos, pos, load, load, tgt, tgt, t, x, 0.1, yaw]
+    };
+    let mk = |id: &str, rows: Vec<Vec<f64>>| {
+        Episode::new(id, "cyl30", n, rows.concat()).with_meta("plan", "7")
+    };
+    // real load 0, 10, 20, 30 (zero-referenced: 0, 10, 20, 30; RMS² = 350)
+    // sim  load 5, 15, 35, 35 (zero-referenced: 0, 10, 30, 30; error² mean = 25)
+    let real = Dataset::new(
+        channels.clone(),
+        vec![mk(
+            "a",
+            (0..4)
+                .map(|t| {
+                    let t = t as f64;
+                    state(
+                        0.2,
+                        10.0 * t,
+                        0.2 + 0.01 * t,
+                        0.1 * t,
+                        0.001 * t,
+                        3.1 + 0.02 * t,
+                    )
+                })
+                .collect(),
+        )],
+    )
+    .unwrap();
+    let sim_load = [5.0, 15.0, 35.0, 35.0];
+    let sim = Dataset::new(
+        channels,
+        vec![mk(
+            "a",
+            (0..4)
+                .map(|t| {
+                    let tf = t as f64;
+                    // yaw wraps through ±π: unwrapped it moves +0.02 per step, as the real one
+                    let yaw = (3.1 + 0.02 * tf + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    state(0.2, sim_load[t], 0.2 + 0.01 * tf, 0.1 * tf, 0.0, yaw)
+                })
+                .collect(),
+        )],
+    )
+    .unwrap();
+    (real, sim, cols)
+}
+
+#[test]
+fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
+    let (real, sim, cols) = tiny_pair();
+    // three steps: the four states are the whole window, so neither side ended early
+    let r = fidelity(&real, &sim, &cols, 3).unwrap();
+    assert_eq!(r.pairs.len(), 1);
+    let p = &r.pairs[0];
+    assert_eq!(p.states, 4);
+    let v = |c: usize| p.nrmse[c].unwrap();
+    // load: sqrt(25 / 350)
+    assert!((v(2) - (25.0f64 / 350.0).sqrt()).abs() < 1e-12, "{}", v(2));
+    // lag = target − position: identical series → 0
+    assert!(v(0).abs() < 1e-12);
+    // x: the simulated object stands still → no better than predicting no motion: 1
+    assert!((v(4) - 1.0).abs() < 1e-12);
+    // y never moves in the recording → undefined
+    assert_eq!(p.nrmse[5], None);
+    // yaw wraps through ±π in the replay but is the same motion
+    assert!(v(6) < 1e-9, "{}", v(6));
+    assert!((p.start_offset - 0.0).abs() < 1e-12);
+    assert!(!p.real_dropped && !p.sim_dropped);
+    assert_eq!(r.overall.pairs, 1);
+    assert_eq!(r.per_object["cyl30"].nrmse[2].unwrap().median, v(2));
+    assert_eq!(nrmse(&[0.0, 1.0, 2.0], &[0.0, 1.0, 2.0]), Some(0.0));
+    assert_eq!(nrmse(&[0.0, 0.0, 0.0], &[0.0, 1.0, 2.0]), None);
+    // a replay of another recording pairs with nothing
+    let mut other = sim.clone();
+    other.episodes[0].id = "b".into();
+    assert!(fidelity(&real, &other, &cols, 3).is_err());
+}
+
+#[test]
+fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
+    let real = recording();
+    let fit = real.subset(&[0, 3]);
+    let cols = ReplayColumns::openhand();
+    // start from a hand whose tendons are far too soft
+    let base = SimConfig::from_toml_overrides("[tendon]\nstiffness = 3500.0\n").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let opts = CalibrationOptions {
+        generations: 3,
+        population: Some(6),
+        sigma: 0.3,
+        seed: 1,
+        replay: ReplayOptions {
+            steps: 25,
+            seed: 0,
+            noise: false,
+        },
+        cache: Some(dir.path().join("evals.jsonl")),
+    };
+    let mut generations = 0;
+    let cal = calibrate(
+        &base,
+        &fit,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &mut |_, _| generations += 1,
+    )
+    .unwrap();
+    assert_eq!(generations, cal.generations);
+    assert!(
+        cal.loss_fitted < cal.loss_initial,
+        "{} -> {}",
+        cal.loss_initial,
+        cal.loss_fitted
+    );
+    assert_eq!(cal.cached, 0);
+    // run again: every point comes from the cache and the result is the same
+    let again = calibrate(
+        &base,
+        &fit,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(again.cached, again.evaluations);
+    assert_eq!(again.fitted, cal.fitted);
+    assert_eq!(again.loss_fitted, cal.loss_fitted);
+}
+
+#[test]
+fn replay_channels_are_the_recordings_columns() {
+    let c = ReplayColumns::openhand().channels();
+    assert_eq!(c[0], Channel::new("actuator_pos_1", Role::Angle));
+    assert_eq!(c.len(), 14);
+}
+
+#[test]
+fn the_servo_gain_is_identified_from_the_lag_per_load() {
+    use proprio_sim::calibrate::{servo_lag_per_torque, servo_p_gain};
+    use proprio_sim::{Actuator, Registers};
+    let cols = ReplayColumns {
+        tips: None,
+        actions: vec![],
+        ..ReplayColumns::openhand()
+    };
+    let cfg = SimConfig::default();
+    let regs = Registers::from_config(&cfg.actuator);
+    // lag (rad) = 0.03 rad/N·m × load (N·m) exactly, loads of 10-109 counts
+    let per = 0.03;
+    let n = cols.channels().len();
+    let mut values = Vec::new();
+    let mut target = 0.2;
+    for t in 0..40 {
+        let counts = 10.0 + ((t * 37) % 100) as f64;
+        let tau = counts * regs.current_per_count * regs.torque_constant;
+        let pos = target - regs.rad_to_normalized(per * tau);
+        values.extend([
+            pos,
+            pos,
+            -counts,
+            counts,
+            0.0,
+            0.0,
+            0.1 * t as f64,
+            0.0,
+            0.1,
+            0.0,
+        ]);
+        // this state's target is in force at the next state
+        values[t * n + 4] = target;
+        values[t * n + 5] = target;
+        let next = target + 0.001;
+        // the position of state t was computed from the target in force: that of t − 1
+        target = next;
+    }
+    // rebuild positions from the previous state's target
+    for t in 1..40 {
+        let counts = values[t * n + 3];
+        let tau = counts * regs.current_per_count * regs.torque_constant;
+        let prev = values[(t - 1) * n + 4];
+        let pos = prev - regs.rad_to_normalized(per * tau);
+        values[t * n] = pos;
+        values[t * n + 1] = pos;
+    }
+    let ds = Dataset::new(cols.channels(), vec![Episode::new("e", "cyl30", n, values)]).unwrap();
+    let lag = servo_lag_per_torque(&ds, &cols, &cfg, 100).unwrap();
+    assert!((lag - per).abs() < 1e-9, "{lag}");
+    let mut fitted = cfg.clone();
+    fitted.actuator.position_p_gain = servo_p_gain(&cfg, lag);
+    let a = Actuator::new(&fitted.actuator);
+    let sim = 1.0 / (fitted.actuator.stall_torque * a.kp());
+    assert!((sim - per).abs() < 1e-9, "{sim}");
+}
