@@ -272,7 +272,11 @@ fn replayed_and_real_recordings_are_read_by_the_same_models_and_compared() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["channels"].as_array().unwrap().len(), 7);
     // with the default parameters the load-matching grasp loses some objects (CALIBRATION.md)
-    assert!(j["overall"]["pairs"].as_u64().unwrap() >= 12, "{}", j["overall"]);
+    assert!(
+        j["overall"]["pairs"].as_u64().unwrap() >= 12,
+        "{}",
+        j["overall"]
+    );
     let load = j["overall"]["nrmse"][2]["median"].as_f64().unwrap();
     assert!(load.is_finite() && load > 0.0, "{load}");
     assert!(plots.join("scatter_load.png").exists());
