@@ -617,6 +617,20 @@ mod tests {
     }
 
     #[test]
+    fn the_committed_fits_load_and_lie_in_the_box() {
+        for text in [
+            include_str!("../config/fitted-openhand.toml"),
+            include_str!("../config/fitted-openhand-fit1.toml"),
+        ] {
+            let cfg = SimConfig::from_toml_overrides(text).unwrap();
+            for p in PARAMETERS {
+                let v = get(&cfg, p.key).unwrap();
+                assert!((p.lo..=p.hi).contains(&v), "{}: {v}", p.key);
+            }
+        }
+    }
+
+    #[test]
     fn plan_lists() {
         assert_eq!(parse_plans("1-3,7").unwrap(), vec!["1", "2", "3", "7"]);
         assert!(parse_plans("").is_err());

@@ -52,15 +52,18 @@ fn replay_round_trip_keeps_ids_labels_units_and_channels() {
         seed: 3,
         noise: true,
     };
-    let (sim, summary) = replay(
-        &SimConfig::default(),
-        real,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &|| {},
-    )
-    .unwrap();
+    let run = || {
+        replay(
+            &SimConfig::default(),
+            real,
+            &cols,
+            &openhand_objects(),
+            &opts,
+            &|| {},
+        )
+        .unwrap()
+    };
+    let (sim, summary) = run();
     assert_eq!(summary.episodes + summary.no_grasp.len(), real.len());
     assert!(summary.episodes >= 5, "{summary:?}");
     // same channel names, roles and order as the recording's columns
@@ -126,16 +129,7 @@ fn replay_round_trip_keeps_ids_labels_units_and_channels() {
     write_parquet(&sim, &path).unwrap();
     assert_eq!(read_dataset(&path, &ReadOptions::default()).unwrap(), sim);
     // and the same seed gives the same replay
-    let (again, _) = replay(
-        &SimConfig::default(),
-        real,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &|| {},
-    )
-    .unwrap();
-    assert_eq!(again, sim);
+    assert_eq!(run().0, sim);
 }
 
 #[test]
