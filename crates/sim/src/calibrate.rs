@@ -47,12 +47,13 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
     Parameter { key, lo, hi, log }
 }
 
-/// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` and those
-/// the contact physics needs (pad friction, contact compliance, joint friction), and the camera
-/// transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
-pub const PARAMETERS: [Parameter; 13] = [
+/// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
+/// routing friction among them) and those the contact physics needs (pad friction, contact
+/// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
+pub const PARAMETERS: [Parameter; 14] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
+    p("tendon.routing_friction", 0.0, 1.5, false),
     p("tendon.pulley_radius_proximal", 0.004, 0.014, false),
     p("tendon.pulley_radius_distal", 0.003, 0.012, false),
     p("finger.spring_stiffness_proximal", 0.005, 1.0, true),

@@ -75,6 +75,11 @@ pub struct TendonSection {
     pub stiffness: f64,
     pub damping: f64,
     pub slack: f64,
+    /// Capstan exponent μ·φ of the tendon's routing between spool and finger: the spool-side
+    /// tension stays within `exp(±routing_friction)` of the finger-side one, and the tendon
+    /// slips through the routing only beyond that (0: no routing friction).
+    #[serde(default)]
+    pub routing_friction: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

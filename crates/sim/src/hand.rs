@@ -92,7 +92,14 @@ pub struct Hand {
     pub actuators: [Actuator; 2],
     pub object: Option<ObjectBody>,
     /// Tendon tension of each finger at the last step, N.
+    /// Finger-side tendon tension (N) of each finger.
     pub tension: [f64; 2],
+    /// Spool-side tendon tension (N): what the actuator pulls against. It differs from the
+    /// finger side by the routing friction (`tendon.routing_friction`).
+    pub spool_tension: [f64; 2],
+    /// Tendon length (m) passed through the routing towards the finger, per finger: the state
+    /// of the routing friction (spool side `r_s·θ − slip`, finger side `slip − path`).
+    slip: [f64; 2],
     /// Simulated time, s.
     pub time: f64,
     q_open: [f64; 2],
@@ -290,6 +297,8 @@ impl Hand {
             actuators,
             object: None,
             tension: [0.0; 2],
+            spool_tension: [0.0; 2],
+            slip: [0.0; 2],
             time: 0.0,
         }
     }
@@ -328,6 +337,52 @@ impl Hand {
         (e, ed)
     }
 
+    /// Finger-side and spool-side tension of finger `i`'s tendon (N), updating the routing's
+    /// slip. Without routing friction both are `k·e + c·ė` of the whole tendon's stretch `e`.
+    /// With it, the tendon is two halves of stiffness 2k joined at the routing: the slip moves
+    /// (quasi-statically, to the tension ratio's limit) only when the spool-side tension leaves
+    /// `[T_f·e^−μφ, T_f·e^μφ]`, so a spool that winds back a little unloads the actuator while
+    /// the finger still presses.
+    fn tendon_tensions(&mut self, i: usize, st: &FingerState, k: f64, c: f64) -> (f64, f64) {
+        let (e, ed) = self.stretch_of(i, st);
+        let mu = self.cfg.tendon.routing_friction;
+        if mu <= 0.0 {
+            let t = if e > 0.0 {
+                (k * e + c * ed).max(0.0)
+            } else {
+                0.0
+            };
+            return (t, t);
+        }
+        let spool = self.cfg.tendon.spool_radius * self.actuators[i].theta;
+        // finger-side path length: spool − e
+        let path = spool - e;
+        let ratio = mu.exp();
+        let s = &mut self.slip[i];
+        let (es, ef) = (spool - *s, *s - path);
+        let (ts, tf) = (2.0 * k * es.max(0.0), 2.0 * k * ef.max(0.0));
+        if ts > tf * ratio {
+            // slips towards the finger until T_s = e^μφ·T_f
+            *s = (spool + ratio * path) / (1.0 + ratio);
+        } else if ts * ratio < tf {
+            // slips towards the spool until T_f = e^μφ·T_s
+            *s = (ratio * spool + path) / (1.0 + ratio);
+        }
+        let (es, ef) = (spool - *s, *s - path);
+        // damping on the whole stretch rate, shared by both halves
+        let tf = if ef > 0.0 {
+            (2.0 * k * ef + c * ed).max(0.0)
+        } else {
+            0.0
+        };
+        let ts = if es > 0.0 {
+            (2.0 * k * es + c * ed).max(0.0)
+        } else {
+            0.0
+        };
+        (tf, ts)
+    }
+
     /// One physics step: tendon tensions from the spools and joints, joint torques, actuator
     /// dynamics against the spool load, then the rigid-body step.
     pub fn step(&mut self) {
@@ -352,13 +407,9 @@ impl Hand {
         ];
         for i in 0..2 {
             let st = self.finger_state(i);
-            let (e, ed) = self.stretch_of(i, &st);
-            let tension = if e > 0.0 {
-                (k * e + c * ed).max(0.0)
-            } else {
-                0.0
-            };
+            let (tension, spool_tension) = self.tendon_tensions(i, &st, k, c);
             self.tension[i] = tension;
+            self.spool_tension[i] = spool_tension;
             // Flexion torques at the two joints: tendon, spring, viscous damping.
             let j1 = r1 * tension - k1 * (st.q[0] - rest[0]) - cj * st.qd[0];
             let j2 = r2 * tension - k2 * (st.q[1] - rest[1]) - cj * st.qd[1];
@@ -373,7 +424,7 @@ impl Hand {
             let bd = &mut self.world.bodies[hd];
             bd.reset_torques(false);
             bd.add_torque(td as f32, true);
-            self.actuators[i].step(dt, rs * tension);
+            self.actuators[i].step(dt, rs * spool_tension);
         }
         self.world.step();
         self.time += dt;

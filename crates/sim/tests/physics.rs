@@ -127,6 +127,40 @@ fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
     }
 }
 
+/// Routing friction (`tendon.routing_friction` = μφ): a finger squeezing the held disc, whose
+/// actuator then winds back a little, unloads the actuator while the finger still presses (the
+/// tendon sticks in its routing): the spool-side tension falls to about e^−μφ of the finger's
+/// and the finger's stays. Without routing friction both fall together.
+#[test]
+fn routing_friction_unloads_the_actuator_while_the_finger_still_presses() {
+    for mu in [0.0f64, 0.5] {
+        let cfg = SimConfig::from_toml_overrides(&format!("[tendon]\nrouting_friction = {mu}\n"))
+            .unwrap();
+        let mut h = squeezing_a_held_disc(&cfg, 4000);
+        let (tf0, ts0) = (h.tension[0], h.spool_tension[0]);
+        // closing: the spool pulls through the routing, T_s = e^μφ·T_f
+        assert!(
+            (ts0 - mu.exp() * tf0).abs() < 0.02 * ts0,
+            "μφ {mu}: closing {ts0} vs e^μφ·{tf0}"
+        );
+        // wind back by 40 % of the tendon's stretch seen from the spool
+        let back = 0.4 * ts0 / (2.0 * cfg.tendon.stiffness) / cfg.tendon.spool_radius;
+        h.actuators[0].goal = h.actuators[0].theta - back;
+        h.run(2000);
+        let (tf1, ts1) = (h.tension[0], h.spool_tension[0]);
+        eprintln!("μφ {mu}: finger {tf0:.2} -> {tf1:.2} N, spool {ts0:.2} -> {ts1:.2} N");
+        assert!(h.object_touches(0));
+        if mu == 0.0 {
+            assert_eq!(tf1, ts1);
+            assert!(tf1 < 0.9 * tf0, "without friction the finger unloads too");
+        } else {
+            assert!(tf1 > 0.97 * tf0, "the finger still presses: {tf0} -> {tf1}");
+            assert!(ts1 < 0.85 * ts0, "the actuator unloads: {ts0} -> {ts1}");
+            assert!(ts1 >= (-mu).exp() * tf1 - 1e-6, "within the friction band");
+        }
+    }
+}
+
 /// Every paper object (two start poses each) and every OpenHand object (four): once grasped,
 /// under zero action the object moves < 1 mm in 10 s, both fingers still touch it, and it is at
 /// rest (RMS speed over the last second < 1 mm/s: no jitter, which is what made grasps creep).
