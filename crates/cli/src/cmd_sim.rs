@@ -17,9 +17,10 @@ use proprio_sim::{
 #[derive(clap::Args, Debug, Clone)]
 pub struct SimulateArgs {
     /// Objects: `paper`, `generalization`, `openhand`, `all`, object names, or a JSON outline
-    /// file (comma-separated, e.g. `paper,cyl30,mine.json`)
-    #[arg(long, default_value = "paper", value_name = "LIST")]
-    pub objects: String,
+    /// file (comma-separated, e.g. `paper,cyl30,mine.json`) [default: paper; with --replay:
+    /// all, so that the recording's own objects are found]
+    #[arg(long, value_name = "LIST")]
+    pub objects: Option<String>,
     /// Episodes per object
     #[arg(long, default_value_t = 10, value_name = "N")]
     pub episodes: usize,
@@ -72,11 +73,7 @@ pub struct SimulateArgs {
 pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     if let Some(rec) = &args.replay {
         // a replay simulates the recording's own objects unless --objects names others
-        let objects = if args.objects == "paper" {
-            "all"
-        } else {
-            args.objects.as_str()
-        };
+        let objects = args.objects.as_deref().unwrap_or("all");
         return crate::cmd_replay::simulate_replay(
             rec,
             &args.data,
@@ -92,7 +89,7 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         Some(p) => SimConfig::from_file(p)?,
         None => SimConfig::default(),
     };
-    let objects = select_objects(&args.objects)?;
+    let objects = select_objects(args.objects.as_deref().unwrap_or("paper"))?;
     let plans = match (&args.actions, args.plans) {
         (Some(p), _) => PlanSource::Replay(plans_from_csv(p, recorded_action_scale(&cfg))?),
         (None, Some(0)) => anyhow::bail!("--plans must be at least 1"),
