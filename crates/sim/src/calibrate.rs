@@ -4,8 +4,9 @@
 //!
 //! The loss of a parameter vector is the mean, over the fit episodes, of the mean NRMSE of the
 //! compared channels, each capped at [`NRMSE_CAP`] (so that one spinning replay cannot dominate),
-//! plus half the first-state object position error in units of 5 mm, plus one for each replay
-//! that drops where its recording did not. CMA-ES searches a box in
+//! plus half the mean relative error of the channels' ranges over the episode (so that a replay
+//! that does not move cannot win), plus half the first-state object position error in units of
+//! 5 mm, plus one for each replay that drops where its recording did not. CMA-ES searches a box in
 //! which each parameter runs over `[lo, hi]` (logarithmically for scale parameters), started at
 //! the current configuration. Every evaluated point is appended to a cache file, so a
 //! calibration that is stopped and run again with the same seed reproduces the same points,
@@ -32,6 +33,10 @@ pub const NRMSE_CAP: f64 = 3.0;
 /// grasp put the object.
 pub const START_SCALE: f64 = 0.005;
 pub const START_WEIGHT: f64 = 0.5;
+/// The relative error of each channel's range over the episode, |range_sim − range_real| /
+/// range_real (capped at [`NRMSE_CAP`]), enters with this weight: a replay that does not move
+/// scores NRMSE ≈ 1 without it, which would beat a replay that moves, a little wrongly.
+pub const RANGE_WEIGHT: f64 = 0.5;
 
 /// One fitted parameter: its key in the configuration (`section.name`) and its range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -160,6 +165,18 @@ pub fn loss(report: &FidelityReport) -> f64 {
         } else {
             v.iter().sum::<f64>() / v.len() as f64
         };
+        let spans: Vec<f64> = p
+            .ranges
+            .iter()
+            .filter(|r| r[0] > 0.0 && r[1].is_finite())
+            .map(|r| ((r[1] - r[0]).abs() / r[0]).min(NRMSE_CAP))
+            .collect();
+        let span = if spans.is_empty() {
+            NRMSE_CAP
+        } else {
+            spans.iter().sum::<f64>() / spans.len() as f64
+        };
+        total += RANGE_WEIGHT * span;
         // where the grasp put the object, against where the camera saw it
         let start = (p.start_offset / START_SCALE).min(NRMSE_CAP);
         total += mean

@@ -38,10 +38,9 @@ pub struct PairScore {
     pub real_dropped: bool,
     /// The replay dropped the object before its recording ended.
     pub sim_dropped: bool,
-    /// Per-episode summary used by the scatter plot: the range (max − min) of the
-    /// zero-referenced load of actuator 1 and of the yaw, real and simulated.
-    pub load_range: [f64; 2],
-    pub yaw_range: [f64; 2],
+    /// Per channel of [`CHANNELS`]: the range (max − min) of the zero-referenced signal over
+    /// the compared states, real and simulated (the scatter plots; the calibration's loss).
+    pub ranges: Vec<[f64; 2]>,
     /// Distance (m) between the simulated and the recorded object position at the first state.
     pub start_offset: f64,
 }
@@ -269,8 +268,11 @@ fn score_pair(
         states: n,
         real_dropped,
         sim_dropped,
-        load_range: [range(&r[2]), range(&s[2])],
-        yaw_range: [range(&r[6]), range(&s[6])],
+        ranges: r
+            .iter()
+            .zip(&s)
+            .map(|(r, s)| [range(r), range(s)])
+            .collect(),
         start_offset,
     }
 }
@@ -421,12 +423,12 @@ pub fn plots(
         (
             "scatter_load.png",
             "Range of load₁ − load₁,₀ per episode (counts)",
-            (|p: &PairScore| p.load_range) as fn(&PairScore) -> [f64; 2],
+            (|p: &PairScore| p.ranges[2]) as fn(&PairScore) -> [f64; 2],
         ),
         (
             "scatter_yaw.png",
             "Range of the yaw per episode (rad)",
-            |p: &PairScore| p.yaw_range,
+            |p: &PairScore| p.ranges[6],
         ),
     ] {
         let mut chart = LineChart::new(title, "real", "simulated");

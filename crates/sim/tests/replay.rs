@@ -244,6 +244,10 @@ fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
     // yaw wraps through ±π in the replay but is the same motion
     assert!(v(6) < 1e-9, "{}", v(6));
     assert!((p.start_offset - 0.0).abs() < 1e-12);
+    // ranges of the zero-referenced signals, real and simulated: load 0..30 on both sides,
+    // x 0..3 mm in the recording and still in the replay
+    assert_eq!(p.ranges[2], [30.0, 30.0]);
+    assert!((p.ranges[4][0] - 0.003).abs() < 1e-12 && p.ranges[4][1] == 0.0);
     assert!(!p.real_dropped && !p.sim_dropped);
     assert_eq!(r.overall.pairs, 1);
     assert_eq!(r.per_object["cyl30"].nrmse[2].unwrap().median, v(2));
