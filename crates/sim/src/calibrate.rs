@@ -639,6 +639,7 @@ mod tests {
         for text in [
             include_str!("../config/fitted-openhand.toml"),
             include_str!("../config/fitted-openhand-fit1.toml"),
+            include_str!("../config/fitted-openhand-fit5.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
