@@ -2,12 +2,10 @@
 //! `proprio fidelity` and `proprio calibrate`. The work is proprio-sim's `replay`, `fidelity`
 //! and `calibrate`; this module maps flags to their fields.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget};
 use proprio_data::io::{read_dataset, write_parquet};
 use proprio_data::Dataset;
 use proprio_sim::calibrate::{
@@ -113,19 +111,6 @@ fn load_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
     })
 }
 
-fn bar(n: u64, template: &str) -> ProgressBar {
-    let pb = crate::progress::bar(n, "");
-    pb.set_style(
-        indicatif::ProgressStyle::with_template(template)
-            .expect("template")
-            .progress_chars("=> "),
-    );
-    if !std::io::stderr().is_terminal() {
-        pb.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    pb
-}
-
 /// `simulate --replay`: replays every episode of the recording, writes the replays.
 pub fn simulate_replay(
     rec: &Path,
@@ -145,7 +130,7 @@ pub fn simulate_replay(
         seed,
         noise: true,
     };
-    let pb = bar(
+    let pb = crate::progress::bar_with(
         ds.len() as u64,
         "replaying [{bar:30}] {pos}/{len} episodes [{elapsed}<{eta}]",
     );
@@ -323,7 +308,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         cache: Some(cache.clone()),
         ..Default::default()
     };
-    let pb = bar(
+    let pb = crate::progress::bar_with(
         args.generations as u64,
         "calibrating [{bar:30}] {pos}/{len} generations, best loss {msg} [{elapsed}<{eta}]",
     );

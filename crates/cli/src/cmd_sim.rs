@@ -1,11 +1,9 @@
 //! `proprio simulate`: kinesthetic episodes from the physics simulator (proprio-sim);
 //! `proprio render`: pictures of a simulated episode.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proprio_data::io::{read_dataset, write_parquet};
 use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
 use proprio_sim::render::{find_episode, frame_steps, render_episode, EpisodeView};
@@ -108,18 +106,10 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
         noise: true,
     };
     let total = (objects.len() * args.episodes) as u64;
-    let pb = ProgressBar::new(total);
-    if std::io::stderr().is_terminal() {
-        pb.set_style(
-            ProgressStyle::with_template(
-                "simulating [{bar:30}] {pos}/{len} episodes [{elapsed}<{eta}]",
-            )
-            .expect("template")
-            .progress_chars("=> "),
-        );
-    } else {
-        pb.set_draw_target(ProgressDrawTarget::hidden());
-    }
+    let pb = crate::progress::bar_with(
+        total,
+        "simulating [{bar:30}] {pos}/{len} episodes [{elapsed}<{eta}]",
+    );
     let (ds, summary) = run_simulation(&cfg, &objects, &opts, &|| pb.inc(1))?;
     pb.finish_and_clear();
     write_parquet(&ds, &args.out).with_context(|| format!("writing {}", args.out.display()))?;

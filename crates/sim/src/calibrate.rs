@@ -203,18 +203,7 @@ pub fn evaluate(
     let (sim, _) = replay(cfg, real, cols, objects, opts, &|| {})?;
     if sim.is_empty() {
         // no replay grasped its object: every episode is unmatched (the worst loss)
-        return Ok(FidelityReport {
-            channels: crate::fidelity::CHANNELS
-                .iter()
-                .map(|c| c.to_string())
-                .collect(),
-            steps: opts.steps,
-            overall: crate::fidelity::summarize(std::iter::empty()),
-            per_object: Default::default(),
-            pairs: Vec::new(),
-            unmatched_real: real.episodes.iter().map(|e| e.id.clone()).collect(),
-            unmatched_sim: Vec::new(),
-        });
+        return Ok(FidelityReport::unmatched(real, opts.steps));
     }
     fidelity(real, &sim, cols, opts.steps)
 }
@@ -229,12 +218,8 @@ pub fn sensor_noise(
     counts_per_normalized: f64,
     steps: usize,
 ) -> Result<(f64, f64), SimError> {
-    let find = |n: &str| {
-        real.channel_index(n)
-            .ok_or_else(|| SimError::Calibration(format!("the recording has no channel `{n}`")))
-    };
-    let loads = [find(&cols.torques[0])?, find(&cols.torques[1])?];
-    let angles = [find(&cols.angles[0])?, find(&cols.angles[1])?];
+    let ix = cols.indices(real, "recording", SimError::Calibration)?;
+    let (loads, angles) = (ix.torques, ix.angles);
     let sigma = |chans: [usize; 2], scale: f64| {
         let mut d2 = Vec::new();
         for e in &real.episodes {
@@ -266,17 +251,10 @@ pub fn servo_lag_per_torque(
     steps: usize,
 ) -> Result<f64, SimError> {
     let regs = crate::actuator::Registers::from_config(&cfg.actuator);
-    let find = |n: &str| {
-        real.channel_index(n)
-            .ok_or_else(|| SimError::Calibration(format!("the recording has no channel `{n}`")))
-    };
+    let ix = cols.indices(real, "recording", SimError::Calibration)?;
     let (mut sx, mut sy, mut sxx, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for i in 0..2 {
-        let (a, l, g) = (
-            find(&cols.angles[i])?,
-            find(&cols.torques[i])?,
-            find(&cols.targets[i])?,
-        );
+        let (a, l, g) = (ix.angles[i], ix.torques[i], ix.targets[i]);
         for e in &real.episodes {
             for t in 3..e.len().min(steps + 1) {
                 let lag = regs.normalized_to_rad(e.state(t - 1)[g] - e.state(t)[a]);
@@ -365,6 +343,98 @@ struct CacheLine {
     loss_bits: u64,
 }
 
+/// The first line of a cache file: what its losses were computed for.
+#[derive(Serialize, Deserialize)]
+struct CacheSetup {
+    setup: String,
+}
+
+/// A fingerprint of everything a loss depends on besides the point: the starting configuration,
+/// the fit episodes, the replay options and the searched parameters. A cache made for other
+/// settings would hand back losses of another problem.
+fn setup_fingerprint(base: &SimConfig, real: &Dataset, opts: &CalibrationOptions) -> String {
+    let text = serde_json::to_string(&(
+        toml::to_string(base).unwrap_or_default(),
+        real.episodes
+            .iter()
+            .map(|e| e.id.as_str())
+            .collect::<Vec<_>>(),
+        (opts.replay.steps, opts.replay.seed, opts.replay.noise),
+        PARAMETERS
+            .iter()
+            .map(|p| (p.key, p.lo, p.hi, p.log))
+            .collect::<Vec<_>>(),
+    ))
+    .expect("the setup serializes");
+    // FNV-1a, 64 bits: stable across runs and platforms (std's hasher is not)
+    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    format!("{h:016x}")
+}
+
+/// Reads the evaluations of a cache made for `setup` into `cache` and opens it for appending
+/// (a new file starts with the setup line). A cache of another setup is an error.
+fn open_cache(
+    path: &Path,
+    setup: &str,
+    cache: &mut HashMap<Vec<u64>, f64>,
+) -> Result<std::fs::File, SimError> {
+    let err = |m: String| SimError::Calibration(format!("{}: {m}", path.display()));
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(err(e.to_string())),
+    };
+    let mut lines = text.lines();
+    if let Some(first) = lines.next() {
+        match serde_json::from_str::<CacheSetup>(first) {
+            Ok(c) if c.setup == setup => {}
+            _ => {
+                return Err(err(
+                    "this evaluation cache was made for other settings (fit episodes, steps, seed, starting configuration or parameters); remove it or write to another --out".into(),
+                ))
+            }
+        }
+    }
+    let n = text.lines().count();
+    for (i, line) in lines.enumerate() {
+        // a line cut short by an interrupted run (the last one) is ignored
+        match serde_json::from_str::<CacheLine>(line) {
+            Ok(c) => {
+                cache.insert(c.x_bits, f64::from_bits(c.loss_bits));
+            }
+            Err(_) if i + 2 == n => {}
+            Err(_) => {
+                return Err(err(format!(
+                    "line {}: not a cache line; remove the file to start afresh",
+                    i + 2
+                )))
+            }
+        }
+    }
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| err(e.to_string()))?;
+    let line = if text.is_empty() {
+        serde_json::to_string(&CacheSetup {
+            setup: setup.to_string(),
+        })
+        .expect("the setup line serializes")
+            + "\n"
+    } else if !text.ends_with('\n') {
+        // the cut line must not run into the next one
+        "\n".to_string()
+    } else {
+        String::new()
+    };
+    f.write_all(line.as_bytes())
+        .map_err(|e| err(e.to_string()))?;
+    Ok(f)
+}
+
 fn cache_key(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
 }
@@ -403,30 +473,9 @@ pub fn calibrate(
         .map(|p| get(base, p.key))
         .collect::<Result<_, _>>()?;
     let mut cache: HashMap<Vec<u64>, f64> = HashMap::new();
-    if let Some(path) = &opts.cache {
-        if let Ok(text) = std::fs::read_to_string(path) {
-            for (i, line) in text.lines().enumerate() {
-                // a line cut short by an interrupted run is ignored
-                if let Ok(c) = serde_json::from_str::<CacheLine>(line) {
-                    cache.insert(c.x_bits, f64::from_bits(c.loss_bits));
-                } else if i + 1 < text.lines().count() {
-                    return Err(SimError::Calibration(format!(
-                        "{}:{}: not a cache line; remove the file to start afresh",
-                        path.display(),
-                        i + 1
-                    )));
-                }
-            }
-        }
-    }
+    let setup = setup_fingerprint(base, real, opts);
     let mut cache_file = match &opts.cache {
-        Some(path) => Some(
-            std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(path)
-                .map_err(|e| SimError::Calibration(format!("{}: {e}", path.display())))?,
-        ),
+        Some(path) => Some(open_cache(path, &setup, &mut cache)?),
         None => None,
     };
     let mut evaluations = 0;

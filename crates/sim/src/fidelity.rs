@@ -18,7 +18,7 @@ use std::path::Path;
 use proprio_data::{Dataset, Episode};
 use serde::Serialize;
 
-use crate::replay::ReplayColumns;
+use crate::replay::{ChannelIndices, ReplayColumns};
 use crate::SimError;
 
 /// The compared channels, in the order of [`PairScore::nrmse`].
@@ -103,6 +103,19 @@ pub struct FidelityReport {
 }
 
 impl FidelityReport {
+    /// The report of a replay in which no episode of `real` was grasped: every one unmatched.
+    pub fn unmatched(real: &Dataset, steps: usize) -> FidelityReport {
+        FidelityReport {
+            channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
+            steps,
+            overall: summarize(std::iter::empty()),
+            per_object: BTreeMap::new(),
+            pairs: Vec::new(),
+            unmatched_real: real.episodes.iter().map(|e| e.id.clone()).collect(),
+            unmatched_sim: Vec::new(),
+        }
+    }
+
     /// Median NRMSE of each channel over all pairs (`NaN` where none is defined).
     pub fn medians(&self) -> Vec<f64> {
         self.overall
@@ -144,33 +157,10 @@ impl FidelityReport {
     }
 }
 
-/// Channel indices of the compared signals in one dataset.
-struct Signals {
-    angles: [usize; 2],
-    torques: [usize; 2],
-    targets: [usize; 2],
-    pose: [usize; 3],
-}
+/// The compared channels' indices in one dataset.
+type Signals = ChannelIndices;
 
-impl Signals {
-    fn of(ds: &Dataset, cols: &ReplayColumns, which: &str) -> Result<Signals, SimError> {
-        let find = |n: &str| {
-            ds.channel_index(n).ok_or_else(|| {
-                SimError::Fidelity(format!("the {which} dataset has no channel `{n}`"))
-            })
-        };
-        Ok(Signals {
-            angles: [find(&cols.angles[0])?, find(&cols.angles[1])?],
-            torques: [find(&cols.torques[0])?, find(&cols.torques[1])?],
-            targets: [find(&cols.targets[0])?, find(&cols.targets[1])?],
-            pose: [
-                find(&cols.pose[0])?,
-                find(&cols.pose[1])?,
-                find(&cols.pose[2])?,
-            ],
-        })
-    }
-
+impl ChannelIndices {
     /// The compared series of `e` over its first `n` states, zero-referenced (yaw unwrapped).
     fn series(&self, e: &Episode, n: usize) -> Vec<Vec<f64>> {
         let col = |c: usize| e.channel(c).take(n).collect::<Vec<f64>>();
@@ -277,7 +267,7 @@ fn score_pair(
     }
 }
 
-pub(crate) fn summarize<'a>(pairs: impl Iterator<Item = &'a PairScore> + Clone) -> GroupSummary {
+fn summarize<'a>(pairs: impl Iterator<Item = &'a PairScore> + Clone) -> GroupSummary {
     let nrmse = (0..CHANNELS.len())
         .map(|c| {
             let v: Vec<f64> = pairs.clone().filter_map(|p| p.nrmse[c]).collect();
@@ -307,8 +297,8 @@ pub fn fidelity(
             "steps must be at least 2, got {steps}"
         )));
     }
-    let rs = Signals::of(real, cols, "real")?;
-    let ss = Signals::of(sim, cols, "simulated")?;
+    let rs = cols.indices(real, "real dataset", SimError::Fidelity)?;
+    let ss = cols.indices(sim, "simulated dataset", SimError::Fidelity)?;
     let by_id: BTreeMap<&str, &Episode> = sim.episodes.iter().map(|e| (e.id.as_str(), e)).collect();
     let mut pairs = Vec::new();
     let mut unmatched_real = Vec::new();
@@ -370,8 +360,8 @@ pub fn plots(
     std::fs::create_dir_all(dir)
         .map_err(|e| SimError::Fidelity(format!("{}: {e}", dir.display())))?;
     let plot_err = |e: proprio_plot::PlotError| SimError::Fidelity(e.to_string());
-    let rs = Signals::of(real, cols, "real")?;
-    let ss = Signals::of(sim, cols, "simulated")?;
+    let rs = cols.indices(real, "real dataset", SimError::Fidelity)?;
+    let ss = cols.indices(sim, "simulated dataset", SimError::Fidelity)?;
     let find = |ds: &'_ Dataset, id: &str| ds.episodes.iter().find(|e| e.id == id).cloned();
     let mut written = Vec::new();
     for object in report.per_object.keys() {

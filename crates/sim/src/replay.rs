@@ -94,11 +94,19 @@ impl ReplayColumns {
         t
     }
 
-    fn resolve(&self, ds: &Dataset) -> Result<Resolved, SimError> {
+    /// The channel indices of these columns in `ds` (the one place that looks them up, for the
+    /// replay, the fidelity and the calibration); a missing one is an `err` naming it, `which`
+    /// dataset it is missing from, and the channels there are.
+    pub(crate) fn indices(
+        &self,
+        ds: &Dataset,
+        which: &str,
+        err: fn(String) -> SimError,
+    ) -> Result<ChannelIndices, SimError> {
         let find = |name: &str, what: &str| {
             ds.channel_index(name).ok_or_else(|| {
-                SimError::Replay(format!(
-                    "the recording has no channel `{name}` ({what}); it has: {}",
+                err(format!(
+                    "the {which} has no channel `{name}` ({what}); it has: {}",
                     ds.channels
                         .iter()
                         .map(|c| c.name.as_str())
@@ -111,12 +119,12 @@ impl ReplayColumns {
             Ok([find(&n[0], what)?, find(&n[1], what)?])
         };
         if !(self.actions.is_empty() || self.actions.len() == 2) {
-            return Err(SimError::Replay(format!(
+            return Err(err(format!(
                 "actions: expected none or two columns, got {}",
                 self.actions.len()
             )));
         }
-        Ok(Resolved {
+        Ok(ChannelIndices {
             angles: two(&self.angles, "actuator positions")?,
             torques: two(&self.torques, "actuator loads")?,
             actions: self
@@ -140,16 +148,16 @@ impl ReplayColumns {
     }
 }
 
-/// Channel indices of a recording.
+/// Channel indices of [`ReplayColumns`] in one dataset.
 #[derive(Debug, Clone)]
-struct Resolved {
-    angles: [usize; 2],
-    torques: [usize; 2],
-    actions: Vec<usize>,
-    targets: [usize; 2],
-    pose: [usize; 3],
-    tips: Option<[usize; 2]>,
-    time: usize,
+pub(crate) struct ChannelIndices {
+    pub(crate) angles: [usize; 2],
+    pub(crate) torques: [usize; 2],
+    pub(crate) actions: Vec<usize>,
+    pub(crate) targets: [usize; 2],
+    pub(crate) pose: [usize; 3],
+    pub(crate) tips: Option<[usize; 2]>,
+    pub(crate) time: usize,
 }
 
 /// How to replay.
@@ -366,7 +374,14 @@ pub fn recorded_episodes(
     cols: &ReplayColumns,
     steps: usize,
 ) -> Result<Vec<RecordedEpisode>, SimError> {
-    let r = cols.resolve(ds)?;
+    recorded_with(ds, &cols.indices(ds, "recording", SimError::Replay)?, steps)
+}
+
+fn recorded_with(
+    ds: &Dataset,
+    r: &ChannelIndices,
+    steps: usize,
+) -> Result<Vec<RecordedEpisode>, SimError> {
     ds.episodes
         .iter()
         .map(|e| {
@@ -461,9 +476,9 @@ pub fn replay(
     if ds.is_empty() {
         return Err(SimError::Replay("the recording holds no episodes".into()));
     }
-    let r = cols.resolve(ds)?;
+    let r = cols.indices(ds, "recording", SimError::Replay)?;
     let shapes = shapes_for(ds, objects)?;
-    let recorded = recorded_episodes(ds, cols, opts.steps)?;
+    let recorded = recorded_with(ds, &r, opts.steps)?;
     // each actuator's load sign as recorded (the OpenHand node reports actuator 1 negative)
     let sign: [f64; 2] = std::array::from_fn(|i| {
         let sum: f64 = ds.episodes.iter().map(|e| e.state(0)[r.torques[i]]).sum();

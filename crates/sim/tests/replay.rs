@@ -310,6 +310,19 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
     assert_eq!(again.cached, again.evaluations);
     assert_eq!(again.fitted, cal.fitted);
     assert_eq!(again.loss_fitted, cal.loss_fitted);
+    // the same cache for other fit episodes is refused instead of handing back their losses
+    let other = real.subset(&[1, 4]);
+    let e = calibrate(
+        &base,
+        &other,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("other settings"), "{e}");
 }
 
 #[test]
