@@ -108,6 +108,7 @@ pub struct PipelineArgs {
 }
 
 impl PipelineArgs {
+    /// The pipeline's configuration of these flags.
     pub fn config(&self) -> PipelineConfig {
         PipelineConfig {
             features: self.features.clone(),
@@ -122,22 +123,40 @@ impl PipelineArgs {
             seed: self.seed,
         }
     }
+}
 
-    pub fn settings(&self) -> Vec<(String, String)> {
-        vec![
-            ("features".into(), self.features.to_string()),
-            ("reference".into(), self.reference.to_string()),
-            ("filter".into(), self.filter.to_string()),
-            ("filter_order".into(), self.filter_order.to_string()),
-            ("rate".into(), self.rate.to_string()),
-            ("window".into(), self.window.to_string()),
-            ("stride".into(), self.stride.to_string()),
-            (
-                "class_weight".into(),
-                format!("{:?}", self.class_weight).to_lowercase(),
-            ),
-            ("window_features".into(), self.window_features.to_string()),
-            ("seed".into(), self.seed.to_string()),
-        ]
+/// The flag of a library setting (a [`PipelineConfig`] field, a model hyper-parameter or an
+/// argument such as `vote_windows`), for messages.
+pub fn flag(field: &str) -> String {
+    match field {
+        "rate_hz" => "--rate".into(),
+        "learning_rate" => "--lr".into(),
+        f => format!("--{}", f.replace('_', "-")),
     }
+}
+
+/// An error as `{:#}` prints it, with the library's settings named by their flags:
+/// `window_features = stats: ...; use augment = none` reads
+/// `--window-features stats: ...; use --augment none`.
+pub fn render_error(e: &anyhow::Error) -> String {
+    use proprio_recognition::RecognitionError;
+    let parts: Vec<String> = e
+        .chain()
+        .map(|c| match c.downcast_ref::<RecognitionError>() {
+            Some(RecognitionError::Setting {
+                field,
+                value,
+                message,
+                fix,
+            }) => {
+                let fix = fix
+                    .as_ref()
+                    .map(|f| format!("; use {} {}", flag(f.field), f.value))
+                    .unwrap_or_default();
+                format!("{} {value}: {message}{fix}", flag(field))
+            }
+            _ => c.to_string(),
+        })
+        .collect();
+    parts.join(": ")
 }

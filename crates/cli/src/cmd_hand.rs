@@ -26,8 +26,6 @@ use proprio_hand::{
 use proprio_recognition::Bundle;
 use proprio_sim::{select_objects, SimConfig};
 
-use crate::zoo::decoders;
-
 /// How to read a ROS 2 bag.
 #[derive(clap::Args, Debug, Clone, Default)]
 #[command(next_help_heading = "ROS 2 bags (.mcap files or rosbag2 directories)")]
@@ -521,7 +519,7 @@ fn print_timing(t: &proprio_hand::TimingReport) {
 }
 
 pub fn live(args: &LiveArgs) -> Exit {
-    let bundle = Bundle::load(&args.model, &decoders())?;
+    let bundle = Bundle::load(&args.model, &proprio_zoo::decoders())?;
     let rec = &bundle.recognizer;
     let plan = plans(&args.plan, args.steps, args.seed)?.plan(0);
     let opts = LiveOptions {

@@ -6,9 +6,6 @@ use std::path::PathBuf;
 use anyhow::Result;
 use proprio_experiments::{reproduce, Experiment, Options, Protocol};
 
-/// Where the real recordings are, relative to the project root.
-const OPENHAND: &str = "../shared/data/openhand/train.csv.gz";
-
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReproduceArgs {
     /// Folder of the report (report.md, results.json, results.csv, figures/, cache/)
@@ -40,9 +37,10 @@ pub struct ReproduceArgs {
     /// 0: a new random plan for every episode
     #[arg(long, value_name = "K")]
     pub plans: Option<usize>,
-    /// The real OpenHand recordings (experiment 10; skipped when the file is missing)
-    #[arg(long, value_name = "FILE", default_value = OPENHAND)]
-    pub openhand: PathBuf,
+    /// The real OpenHand recordings of experiment 10 (default: the shared copy beside the
+    /// checkout, `../shared/data/openhand/train.csv.gz`; without one, the experiment is skipped)
+    #[arg(long, value_name = "FILE")]
+    pub openhand: Option<PathBuf>,
 }
 
 fn parse_only(s: &str) -> Result<Vec<Experiment>, String> {
@@ -70,14 +68,25 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     if let Some(k) = args.plans {
         p.plans = (k > 0).then_some(k);
     }
-    let openhand = if args.openhand.exists() {
-        Some(args.openhand.clone())
-    } else {
-        eprintln!(
-            "note: {} not found: experiment 10 (the real hand) is skipped",
-            args.openhand.display()
-        );
-        None
+    let openhand = match &args.openhand {
+        Some(path) => {
+            anyhow::ensure!(
+                path.is_file(),
+                "--openhand {}: no such file",
+                path.display()
+            );
+            Some(path.clone())
+        }
+        None => {
+            let shared = proprio_data::openhand::shared_copy();
+            if shared.is_none() {
+                eprintln!(
+                    "note: no shared copy of the OpenHand recordings beside the checkout: \
+                     experiment 10 (the real hand) is skipped; give --openhand FILE to run it"
+                );
+            }
+            shared
+        }
     };
     let only = args
         .only
@@ -118,9 +127,9 @@ pub struct DemoArgs {
     /// Window length w
     #[arg(long, default_value_t = 50, value_name = "W")]
     pub window: usize,
-    /// Classifier: rf, svm, fcnn, lstm, tcn
-    #[arg(long, default_value = "rf", value_name = "MODEL")]
-    pub model: proprio_experiments::ModelKind,
+    /// Classifier
+    #[arg(long, value_enum, ignore_case = true, default_value = "rf")]
+    pub model: proprio_zoo::ModelKind,
 }
 
 pub fn demo(args: &DemoArgs) -> Result<()> {

@@ -13,7 +13,7 @@ use proprio_recognition::{
 
 use crate::args::{DataArgs, PipelineArgs};
 use crate::progress::{bar, spinner};
-use crate::zoo::{decoders, ModelArgs};
+use crate::zoo::ModelArgs;
 
 fn load(path: &Path, data: &DataArgs) -> Result<Dataset> {
     let opts = data.read_options();
@@ -39,7 +39,7 @@ fn load(path: &Path, data: &DataArgs) -> Result<Dataset> {
 }
 
 fn load_model(path: &Path) -> Result<Bundle> {
-    Ok(Bundle::load(path, &decoders())?)
+    Ok(Bundle::load(path, &proprio_zoo::decoders())?)
 }
 
 /// Column flags for reading test data with a model: the names it was trained on unless the
@@ -109,12 +109,14 @@ pub fn train(
     columns: &DataArgs,
 ) -> Result<()> {
     let cfg = pipeline.config();
+    let spec = model.spec();
+    let trainer = proprio_zoo::trainer(&spec, &cfg, &model.runtime()?)?;
+    // Refuse bad settings before reading the data.
     cfg.validate()?;
-    model.check_pipeline(&cfg)?;
-    let trainer = model.trainer(&cfg)?;
+    cfg.check_trainer(trainer.as_ref())?;
     let ds = load(data, columns)?;
     // Networks draw their own per-epoch bar.
-    let pb = if is_network(trainer.kind()) {
+    let pb = if spec.kind.is_network() {
         indicatif::ProgressBar::hidden()
     } else {
         spinner(format!(
@@ -130,16 +132,16 @@ pub fn train(
     let (recognizer, summary) = result?;
     warn_skipped(summary.skipped_short, cfg.window);
     print_filter_search(&summary);
-    let mut settings = pipeline.settings();
-    settings.push(("model".into(), trainer.kind().into()));
     let bundle = Bundle {
         recognizer,
         source: Source {
             episode_col: columns.episode_col.clone(),
             label_col: columns.label_col.clone(),
-            settings,
+            settings: Vec::new(),
         },
         summary,
+        pipeline: Some(cfg),
+        model: Some(spec.to_json()),
     };
     bundle.save(out)?;
     let r = &bundle.recognizer;
@@ -158,10 +160,6 @@ pub fn train(
         r.classes.join(", ")
     );
     Ok(())
-}
-
-fn is_network(kind: &str) -> bool {
-    matches!(kind, "fcnn" | "lstm" | "tcn")
 }
 
 fn print_filter_search(summary: &TrainSummary) {
@@ -266,9 +264,9 @@ pub fn cv(
         bail!("cv needs --group-col COL: the metadata column whose groups (e.g. plans) are held out whole");
     };
     let cfg = pipeline.config();
+    let trainer = proprio_zoo::trainer(&model.spec(), &cfg, &model.runtime()?)?;
     cfg.validate()?;
-    model.check_pipeline(&cfg)?;
-    let trainer = model.trainer(&cfg)?;
+    cfg.check_trainer(trainer.as_ref())?;
     let ds = load(data, columns)?;
     let pb = bar(
         folds as u64,

@@ -1,58 +1,39 @@
-//! The classifiers on the command line: their flags and how to make a trainer from them. The
-//! kinds themselves, their paper defaults and the decoders of model files are
-//! `proprio_experiments::zoo`'s.
+//! The classifiers on the command line: their flags, mapped onto the registry's
+//! [`ModelSpec`] (`proprio-zoo` owns the kinds, their defaults and the decoders).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use clap::{Args, ValueEnum};
-pub use proprio_experiments::zoo::decoders;
-use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm, Trainer};
-use proprio_neural::{Augment, Network, NeuralParams};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ModelKind {
-    /// Random Forest (100 trees, Gini, sqrt features, bootstrap)
-    Rf,
-    /// RBF support vector machine (C=1, gamma scale, Platt probabilities)
-    Svm,
-    /// Fully-connected network: flattened window -> 128 -> 64 -> softmax
-    Fcnn,
-    /// LSTM: 128, 64, 32 units, last hidden state -> softmax
-    Lstm,
-    /// Temporal convolutional network: residual blocks of 256, 256, 128 filters, dilations 1, 2, 4
-    Tcn,
-}
+use clap::Args;
+use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm};
+use proprio_neural::Augment;
+use proprio_zoo::{ModelKind, ModelSpec, Runtime};
 
 /// Classifier hyper-parameters (defaults: the paper's and scikit-learn's).
 #[derive(Args, Debug, Clone)]
 #[command(next_help_heading = "Classifier")]
 pub struct ModelArgs {
     /// Classifier
-    #[arg(long, value_enum, default_value = "rf")]
+    #[arg(long, value_enum, ignore_case = true, default_value = "rf")]
     pub model: ModelKind,
     /// RF: number of trees
-    #[arg(long, default_value_t = 100, value_name = "N")]
+    #[arg(long, default_value_t = RandomForest::params().get_n_trees(), value_name = "N")]
     pub trees: usize,
     /// RF: maximum tree depth (default: unlimited)
     #[arg(long, value_name = "D")]
     pub max_depth: Option<usize>,
     /// RF: minimum samples in a leaf
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = RandomForest::params().get_min_samples_leaf(), value_name = "N")]
     pub min_samples_leaf: usize,
-    /// RF: features tried per split: sqrt, log2, all, or a count
-    #[arg(long, default_value = "sqrt", value_name = "sqrt|log2|all|N")]
-    pub max_features: String,
+    /// RF: features tried per split: sqrt, log2, all, a count or a fraction
+    #[arg(long, default_value_t = RandomForest::params().get_max_features(), value_name = "sqrt|log2|all|N")]
+    pub max_features: MaxFeatures,
     /// SVM: regularization C
-    #[arg(long = "svm-c", default_value_t = 1.0, value_name = "C")]
+    #[arg(long = "svm-c", default_value_t = Svm::params().get_c(), value_name = "C")]
     pub svm_c: f64,
     /// SVM: RBF gamma: scale, auto, or a value
-    #[arg(
-        long = "svm-gamma",
-        default_value = "scale",
-        value_name = "scale|auto|G"
-    )]
-    pub svm_gamma: String,
+    #[arg(long = "svm-gamma", default_value_t = Svm::params().get_gamma(), value_name = "scale|auto|G")]
+    pub svm_gamma: Gamma,
     /// Networks: maximum epochs (default 100)
     #[arg(long, value_name = "N")]
     pub epochs: Option<usize>,
@@ -73,9 +54,9 @@ pub struct ModelArgs {
     pub l1: Option<f64>,
     /// Networks: augmentation of the training windows: delay (each shifted later by a random
     /// 0..=w/2 steps every epoch, its first state held before it) or none (default: delay for
-    /// fcnn and tcn, none for lstm)
+    /// fcnn and tcn, none for lstm and for windows of statistics)
     #[arg(long, value_name = "delay|none")]
-    pub augment: Option<String>,
+    pub augment: Option<Augment>,
     /// Networks: device to train on: cpu, cuda, cuda:N (cuda needs the `cuda` build feature)
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
@@ -84,110 +65,37 @@ pub struct ModelArgs {
     pub log: Option<PathBuf>,
 }
 
-impl From<ModelKind> for proprio_experiments::ModelKind {
-    fn from(k: ModelKind) -> Self {
-        match k {
-            ModelKind::Rf => Self::Rf,
-            ModelKind::Svm => Self::Svm,
-            ModelKind::Fcnn => Self::Fcnn,
-            ModelKind::Lstm => Self::Lstm,
-            ModelKind::Tcn => Self::Tcn,
-        }
-    }
-}
-
 impl ModelArgs {
-    /// Sequence models read a window in time order: statistics are no sequence.
-    pub fn check_pipeline(&self, cfg: &proprio_recognition::PipelineConfig) -> anyhow::Result<()> {
-        let kind = proprio_experiments::ModelKind::from(self.model);
-        if kind.reads_sequences() && !cfg.window_features.is_sequence() {
-            anyhow::bail!(
-                "--model {kind} reads windows as sequences: use --window-features raw (statistics suit rf, svm and fcnn)"
-            );
+    /// The registry's spec of these flags.
+    pub fn spec(&self) -> ModelSpec {
+        ModelSpec {
+            kind: self.model,
+            trees: Some(self.trees),
+            max_depth: self.max_depth,
+            min_samples_leaf: Some(self.min_samples_leaf),
+            max_features: Some(self.max_features),
+            svm_c: Some(self.svm_c),
+            svm_gamma: Some(self.svm_gamma),
+            epochs: self.epochs,
+            batch_size: self.batch_size,
+            patience: self.patience,
+            learning_rate: match self.lr[..] {
+                [start, end] => Some((start, end)),
+                _ => None,
+            },
+            dropout: self.dropout,
+            l1: self.l1,
+            augment: self.augment,
         }
-        Ok(())
+        .own()
     }
 
-    /// The trainer of these flags for windows made by `cfg`.
-    pub fn trainer(
-        &self,
-        cfg: &proprio_recognition::PipelineConfig,
-    ) -> anyhow::Result<Box<dyn Trainer>> {
-        Ok(match self.model {
-            ModelKind::Rf => {
-                let mf = match self.max_features.as_str() {
-                    "sqrt" => MaxFeatures::Sqrt,
-                    "log2" => MaxFeatures::Log2,
-                    "all" => MaxFeatures::All,
-                    n => MaxFeatures::Count(n.parse().map_err(|_| {
-                        anyhow::anyhow!("--max-features `{n}`: expected sqrt, log2, all or a count")
-                    })?),
-                };
-                Box::new(
-                    RandomForest::params()
-                        .n_trees(self.trees)
-                        .max_depth(self.max_depth)
-                        .min_samples_leaf(self.min_samples_leaf)
-                        .max_features(mf)
-                        .check()?,
-                )
-            }
-            ModelKind::Svm => {
-                let gamma = match self.svm_gamma.as_str() {
-                    "scale" => Gamma::Scale,
-                    "auto" => Gamma::Auto,
-                    g => Gamma::Value(g.parse().map_err(|_| {
-                        anyhow::anyhow!(
-                            "--svm-gamma `{g}`: expected scale, auto or a positive number"
-                        )
-                    })?),
-                };
-                Box::new(Svm::params().c(self.svm_c).gamma(gamma).check()?)
-            }
-            ModelKind::Fcnn | ModelKind::Lstm | ModelKind::Tcn => {
-                let net = match self.model {
-                    ModelKind::Fcnn => Network::Fcnn,
-                    ModelKind::Lstm => Network::Lstm,
-                    _ => Network::Tcn,
-                };
-                let mut p = NeuralParams::new(net)
-                    .device(self.device.parse()?)
-                    .log(self.log.clone())
-                    .progress(std::io::stderr().is_terminal());
-                if let Some(e) = self.epochs {
-                    p = p.epochs(e);
-                }
-                if let Some(b) = self.batch_size {
-                    p = p.batch_size(b);
-                }
-                if let Some(n) = self.patience {
-                    p = p.patience(n);
-                }
-                if let [start, end] = self.lr[..] {
-                    p = p.learning_rate(start, end);
-                }
-                if let Some(d) = self.dropout {
-                    p = p.dropout(d);
-                }
-                if let Some(l) = self.l1 {
-                    p = p.l1(l);
-                }
-                if let Some(a) = &self.augment {
-                    p = p.augment(a.parse()?);
-                }
-                // A delay shifts rows in time; rows of statistics are no time steps.
-                if !cfg.window_features.is_sequence() {
-                    if p.augment != Augment::None && self.augment.is_some() {
-                        anyhow::bail!(
-                            "--augment {}: the delay shifts windows in time, but --window-features {} gives statistics, not time steps: use --augment none",
-                            self.augment.as_deref().unwrap_or(""),
-                            cfg.window_features
-                        );
-                    }
-                    p = p.augment(Augment::None);
-                }
-                Box::new(p.check()?)
-            }
+    /// Where and how networks train.
+    pub fn runtime(&self) -> anyhow::Result<Runtime> {
+        Ok(Runtime {
+            device: self.device.parse()?,
+            log: self.log.clone(),
+            progress: std::io::stderr().is_terminal(),
         })
     }
 }

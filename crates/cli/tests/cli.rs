@@ -94,6 +94,25 @@ fn help_lists_only_real_commands() {
     }
 }
 
+/// The model file's JSON header (layout: recognition's bundle.rs).
+fn bundle_header(model: &Path) -> serde_json::Value {
+    let b = std::fs::read(model).unwrap();
+    let n = u64::from_le_bytes(b[16..24].try_into().unwrap()) as usize;
+    serde_json::from_slice(&b[24..24 + n]).unwrap()
+}
+
+#[test]
+fn the_model_file_stores_the_pipeline_and_the_hyper_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = bundle_header(&train_small(dir.path()));
+    assert_eq!(h["pipeline"]["window"], 20);
+    assert_eq!(h["pipeline"]["stride"], 5);
+    assert_eq!(h["pipeline"]["filter"], "none");
+    assert_eq!(h["model"]["kind"], "rf");
+    assert_eq!(h["model"]["trees"], 20);
+    assert!(h["model"].get("epochs").is_none(), "{}", h["model"]);
+}
+
 #[test]
 fn train_eval_json_and_recognize() {
     let dir = tempfile::tempdir().unwrap();
@@ -535,4 +554,27 @@ fn networks_train_save_and_load_through_the_cli() {
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn reproduce_names_a_missing_openhand_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nowhere.csv.gz");
+    let o = run(&[
+        "reproduce",
+        "--quick",
+        "--only",
+        "real",
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+        "--openhand",
+        missing.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("--openhand") && e.contains("nowhere.csv.gz"),
+        "{e}"
+    );
+    assert!(!dir.path().join("r").exists(), "nothing written");
 }

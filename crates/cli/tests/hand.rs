@@ -88,6 +88,8 @@ fn fixture() -> &'static Fixture {
             recognizer,
             source: Source::default(),
             summary,
+            pipeline: Some(cfg),
+            model: None,
         }
         .save(&model)
         .unwrap();

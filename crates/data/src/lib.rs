@@ -8,6 +8,7 @@
 //! * [`Dataset`]: episodes sharing one channel list, plus the class list.
 //! * [`Windows`]: the paper's length-`w` sequences `S_w` (§II-C), the input of every classifier.
 //! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet) and the native Parquet writer.
+//! * [`openhand`]: the columns of the real OpenHand recordings, and where their shared copy is.
 //!
 //! ```
 //! use proprio_data::{Channel, Dataset, Episode, Role, Windows};
@@ -24,6 +25,7 @@ mod dataset;
 mod episode;
 mod error;
 pub mod io;
+pub mod openhand;
 mod window;
 
 pub use dataset::Dataset;

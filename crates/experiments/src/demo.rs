@@ -10,7 +10,7 @@ use proprio_data::io::write_parquet;
 use proprio_recognition::{evaluate, train, Bundle, Evaluation, PipelineConfig, Source};
 use proprio_sim::{ActionPlan, PlanSource, SimConfig, SimOptions};
 
-use crate::zoo::{trainer, Budget, ModelKind};
+use proprio_zoo::{trainer, ModelKind, ModelSpec, Runtime};
 
 /// What `demo` does; [`DemoOptions::new`] gives the defaults.
 #[derive(Debug, Clone)]
@@ -91,30 +91,25 @@ pub fn demo(opts: &DemoOptions, log: &mut dyn Write) -> Result<DemoSummary> {
         opts.seed.wrapping_add(1_000_000),
     )?;
 
+    // The paper's pipeline (angles and torques, zero-referenced) at the demo's window.
     let pipeline = PipelineConfig {
-        features: "angles,torques".parse().map_err(anyhow::Error::msg)?,
         window: opts.window,
         seed: opts.seed,
         ..Default::default()
     };
+    let spec = ModelSpec::new(opts.model);
     let t0 = std::time::Instant::now();
     let (recognizer, summary) = train(
         &train_set,
         &pipeline,
-        trainer(opts.model, Budget::default())?.as_ref(),
+        trainer(&spec, &pipeline, &Runtime::default())?.as_ref(),
     )?;
     let bundle = Bundle {
         recognizer,
-        source: Source {
-            episode_col: None,
-            label_col: None,
-            settings: vec![
-                ("model".into(), opts.model.name().into()),
-                ("features".into(), "angles,torques".into()),
-                ("window".into(), opts.window.to_string()),
-            ],
-        },
+        source: Source::default(),
         summary,
+        pipeline: Some(pipeline),
+        model: Some(spec.to_json()),
     };
     let model = opts.out.join("model.proprio");
     bundle.save(&model)?;

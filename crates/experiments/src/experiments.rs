@@ -14,7 +14,7 @@ use crate::protocol::Protocol;
 use crate::report::{cell, cell_std, ExperimentReport, FigureRef, Record, Table};
 use crate::run::{Features, Runner, Split, Unit, UnitScores};
 use crate::score::{self, mean_std};
-use crate::zoo::ModelKind;
+use proprio_zoo::ModelKind;
 
 /// The experiments, in the paper's order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

@@ -4,7 +4,6 @@
 //! it applies, on the real OpenHand recordings, and writes a report with the paper's figures
 //! beside ours.
 //!
-//! * [`zoo`]: the five classifiers by name, with the paper's hyper-parameters.
 //! * [`protocol`]: sizes — the paper's, or a quick run.
 //! * [`run`]: datasets, units of work (one fit and its scores), the resumable cache.
 //! * [`score`]: single-inference and majority-vote success from window distributions.
@@ -18,7 +17,7 @@
 //!     out: "report".into(),
 //!     protocol: Protocol::quick(),
 //!     seed: 0,
-//!     openhand: Some("../shared/data/openhand/train.csv.gz".into()),
+//!     openhand: proprio_data::openhand::shared_copy(),
 //!     progress: true,
 //! };
 //! let summary = reproduce(opts, &Experiment::ALL).unwrap();
@@ -32,7 +31,6 @@ pub mod protocol;
 pub mod report;
 pub mod run;
 pub mod score;
-pub mod zoo;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -41,10 +39,10 @@ use anyhow::{Context, Result};
 
 pub use demo::{demo, DemoOptions, DemoSummary};
 pub use experiments::Experiment;
+pub use proprio_zoo::ModelKind;
 pub use protocol::Protocol;
 pub use report::{ExperimentReport, Provenance};
 pub use run::{Options, Runner, Unit};
-pub use zoo::ModelKind;
 
 /// Where the report went.
 #[derive(Debug, Clone)]

@@ -1,6 +1,6 @@
 //! The paper's published figures, to print beside ours (never used to compute anything).
 
-use crate::zoo::ModelKind;
+use proprio_zoo::ModelKind;
 
 /// Table I: success rate (%) by feature combination (rows) and model, `w = 100`.
 pub fn table1(features: &str, model: ModelKind) -> Option<f64> {

@@ -2,7 +2,27 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::zoo::{Budget, ModelKind};
+use proprio_zoo::{ModelKind, ModelSpec};
+
+/// How long networks may train: the experiments' budget over the paper's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Budget {
+    /// Maximum epochs (default: the paper's 100).
+    pub epochs: Option<usize>,
+    /// Early-stopping patience (default: 15).
+    pub patience: Option<usize>,
+}
+
+impl Budget {
+    /// `kind` with the paper's hyper-parameters, within this budget.
+    pub fn spec(self, kind: ModelKind) -> ModelSpec {
+        ModelSpec {
+            epochs: self.epochs,
+            patience: self.patience,
+            ..ModelSpec::new(kind)
+        }
+    }
+}
 
 /// Every size and list the experiments use. [`Protocol::paper`] is the paper's §IV;
 /// [`Protocol::quick`] keeps every experiment but shrinks data, repeats and epochs so that

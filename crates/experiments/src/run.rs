@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
+use proprio_data::io::{read_dataset, write_parquet, ReadOptions};
 use proprio_data::{Dataset, Role};
 use proprio_recognition::cv::group_folds;
 use proprio_recognition::{
@@ -19,7 +19,7 @@ use proprio_recognition::{
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::Protocol;
-use crate::zoo::{self, ModelKind};
+use proprio_zoo::{ModelKind, Runtime};
 
 /// The feature combinations of Table I.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -147,7 +147,8 @@ pub struct Options {
     pub out: PathBuf,
     pub protocol: Protocol,
     pub seed: u64,
-    /// The real recordings (`../shared/data/openhand/train.csv.gz`); `None` skips experiment 10.
+    /// The real recordings (e.g. [`proprio_data::openhand::shared_copy`]); `None` skips
+    /// experiment 10.
     pub openhand: Option<PathBuf>,
     /// Draw a progress bar (on a terminal).
     pub progress: bool,
@@ -380,7 +381,8 @@ impl Runner {
                 .wrapping_add(u.repeat as u64 * 7919 + u.window as u64),
             ..Default::default()
         };
-        let trainer = zoo::trainer(u.model, p.budget)?;
+        let spec = p.budget.spec(u.model);
+        let trainer = proprio_zoo::trainer(&spec, &cfg, &Runtime::default())?;
         let t0 = Instant::now();
         let (rec, summary) = train(&train_ds, &cfg, trainer.as_ref())?;
         let fit_seconds = t0.elapsed().as_secs_f64();
@@ -392,6 +394,8 @@ impl Runner {
                 settings: vec![("reproduce".into(), u.key())],
             },
             summary,
+            pipeline: Some(cfg),
+            model: Some(spec.to_json()),
         };
         bundle.save(&self.cache.join("models").join(format!("{}.model", u.key())))?;
         let rec = &bundle.recognizer;
@@ -451,20 +455,9 @@ pub fn real_fold(ds: &Dataset, folds: usize, fold: usize) -> Result<(Vec<usize>,
 
 /// Reads the OpenHand recordings with the columns of its README.
 pub fn read_openhand(path: &Path) -> Result<Dataset> {
-    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let opts = ReadOptions {
         format: None,
-        columns: CsvColumns {
-            episode: Some("episode".into()),
-            label: Some("object".into()),
-            angles: s(&["actuator_pos_1", "actuator_pos_2"]),
-            torques: s(&["actuator_load_1", "actuator_load_2"]),
-            actions: s(&["action_1", "action_2"]),
-            signals: vec![],
-            truth: vec![],
-            groups: s(&["plan"]),
-            order: None,
-        },
+        columns: proprio_data::openhand::columns(),
     };
     read_dataset(path, &opts)
         .with_context(|| format!("reading the real recordings {}", path.display()))

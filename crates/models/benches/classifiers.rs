@@ -202,7 +202,8 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let path = std::env::var_os("PROPRIO_OPENHAND")
         .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("../shared/data/openhand/train.csv.gz"));
+        .or_else(proprio_data::openhand::shared_copy)
+        .expect("the OpenHand recordings: set PROPRIO_OPENHAND to train.csv.gz");
     let svm_n: usize = std::env::var("PROPRIO_SVM_TRAIN")
         .ok()
         .and_then(|s| s.parse().ok())

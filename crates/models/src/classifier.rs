@@ -111,6 +111,21 @@ pub trait Trainer: Send + Sync {
     /// The model kind this trainer produces.
     fn kind(&self) -> &'static str;
     fn fit(&self, data: &TrainingSet<'_>) -> Result<Box<dyn Classifier>, ModelError>;
+    /// Whether the trainer needs the rows of a window to be time steps (a sequence model, or
+    /// an augmentation that shifts windows in time), and why. Windows of statistics have no
+    /// time steps: the recognition pipeline refuses the pair before fitting.
+    fn needs_time_steps(&self) -> Option<TimeSteps> {
+        None
+    }
+}
+
+/// Why a [`Trainer`] needs windows of time steps, and which of its own settings would lift
+/// the need (`None` when nothing but windows of states will do).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TimeSteps {
+    pub reason: String,
+    /// `(hyper-parameter, value)` that makes the trainer accept statistics.
+    pub unless: Option<(&'static str, &'static str)>,
 }
 
 /// Index of the largest value; the first on ties.

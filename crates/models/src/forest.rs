@@ -28,6 +28,42 @@ pub enum MaxFeatures {
     Fraction(f64),
 }
 
+impl std::str::FromStr for MaxFeatures {
+    type Err = String;
+    /// `sqrt`, `log2`, `all`, a count (`12`) or a fraction (`0.3`).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let s = s.trim();
+        match s {
+            "sqrt" => Ok(MaxFeatures::Sqrt),
+            "log2" => Ok(MaxFeatures::Log2),
+            "all" => Ok(MaxFeatures::All),
+            _ => {
+                if let Ok(n) = s.parse::<usize>() {
+                    return Ok(MaxFeatures::Count(n));
+                }
+                match s.parse::<f64>() {
+                    Ok(f) if f > 0.0 && f <= 1.0 => Ok(MaxFeatures::Fraction(f)),
+                    _ => Err(format!(
+                        "max features `{s}`: expected sqrt, log2, all, a count or a fraction in (0, 1]"
+                    )),
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for MaxFeatures {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MaxFeatures::Sqrt => f.write_str("sqrt"),
+            MaxFeatures::Log2 => f.write_str("log2"),
+            MaxFeatures::All => f.write_str("all"),
+            MaxFeatures::Count(n) => write!(f, "{n}"),
+            MaxFeatures::Fraction(x) => write!(f, "{x}"),
+        }
+    }
+}
+
 impl MaxFeatures {
     /// The number of features for `n_features` inputs.
     fn resolve(self, n_features: usize) -> Result<usize, ModelError> {

@@ -18,7 +18,7 @@ mod svm;
 mod testutil;
 
 pub use classifier::{
-    argmax, balanced_class_weights, Classifier, ModelError, Trainer, TrainingSet,
+    argmax, balanced_class_weights, Classifier, ModelError, TimeSteps, Trainer, TrainingSet,
 };
 pub use forest::{MaxFeatures, RandomForest, RandomForestParams, RandomForestValidParams};
 pub use svm::{Gamma, Svm, SvmParams, SvmValidParams};

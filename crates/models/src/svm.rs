@@ -47,6 +47,33 @@ pub enum Gamma {
     Value(f64),
 }
 
+impl std::str::FromStr for Gamma {
+    type Err = String;
+    /// `scale`, `auto` or a positive number.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "scale" => Ok(Gamma::Scale),
+            "auto" => Ok(Gamma::Auto),
+            g => match g.parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Ok(Gamma::Value(v)),
+                _ => Err(format!(
+                    "gamma `{g}`: expected scale, auto or a positive number"
+                )),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Gamma {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Gamma::Scale => f.write_str("scale"),
+            Gamma::Auto => f.write_str("auto"),
+            Gamma::Value(v) => write!(f, "{v}"),
+        }
+    }
+}
+
 /// Unchecked hyper-parameters of an [`Svm`]; [`SvmParams::check`] validates them.
 ///
 /// Defaults are scikit-learn's `SVC(probability=True)`:

@@ -24,12 +24,9 @@ pub use model::NeuralClassifier;
 pub use params::{Augment, Device, L1Scope, Network, NeuralParams, NeuralValidParams, WeightInit};
 pub use train::{EpochStats, TrainReport};
 
-use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
+use proprio_models::{Classifier, ModelError, TimeSteps, Trainer, TrainingSet};
 
 use crate::nets::{Arch, Fcnn, Init, LstmNet, Tcn};
-
-/// Model kinds this crate decodes.
-pub const KINDS: [&str; 3] = ["fcnn", "lstm", "tcn"];
 
 impl NeuralValidParams {
     /// Fits and returns the concrete classifier (with its training report).
@@ -84,6 +81,26 @@ impl Trainer for NeuralValidParams {
 
     fn fit(&self, data: &TrainingSet<'_>) -> Result<Box<dyn Classifier>, ModelError> {
         Ok(Box::new(self.fit_neural(data)?))
+    }
+
+    fn needs_time_steps(&self) -> Option<TimeSteps> {
+        let p = &self.0;
+        if p.network != Network::Fcnn {
+            Some(TimeSteps {
+                reason: format!(
+                    "{} reads a window as a sequence of states",
+                    p.network.kind()
+                ),
+                unless: None,
+            })
+        } else if p.augment == Augment::Delay {
+            Some(TimeSteps {
+                reason: "the delay augmentation shifts windows in time".into(),
+                unless: Some(("augment", "none")),
+            })
+        } else {
+            None
+        }
     }
 }
 

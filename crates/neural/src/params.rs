@@ -187,8 +187,9 @@ pub enum Augment {
     /// the end of a drifting angle next to its start and lowered the FC-NN's cross-validated
     /// accuracy on the OpenHand recordings (README, "Augmentation"). With `k ≤ w/2` the TCN's
     /// last step (29 steps of receptive field) still sees only recorded states when `w ≥ 58`.
-    /// Only for windows whose rows are time steps: the CLI sets `None` for windows of
-    /// statistics (`--window-features stats`), whose rows a delay would scramble.
+    /// Only for windows whose rows are time steps: the trainer declares it
+    /// ([`proprio_models::Trainer::needs_time_steps`]), so that windows of statistics, whose
+    /// rows a delay would scramble, are refused; `proprio-zoo` defaults to `None` for them.
     Delay,
 }
 

@@ -1,5 +1,6 @@
 //! Model bundles: one file holding the classifier, class names, input channels with their
-//! roles, preprocessing, window length and format version.
+//! roles, preprocessing, window length, the pipeline configuration and the classifier's
+//! hyper-parameters that made it, and the format version.
 //!
 //! Layout (little-endian): magic `PROPRIO\x1a`, format version `u32`, CRC-32 of everything
 //! after it `u32`, header length `u64`, header (JSON, readable with any tool), classifier
@@ -10,7 +11,7 @@ use std::path::Path;
 use proprio_models::{Classifier, ModelError};
 use serde::{Deserialize, Serialize};
 
-use crate::pipeline::{Recognizer, TrainSummary};
+use crate::pipeline::{PipelineConfig, Recognizer, TrainSummary};
 use crate::preprocess::Preprocessor;
 use crate::RecognitionError;
 
@@ -28,7 +29,9 @@ pub struct Source {
     pub episode_col: Option<String>,
     /// CSV label column.
     pub label_col: Option<String>,
-    /// How training was configured, for provenance (`--features`, `--filter`, ...).
+    /// Free-form provenance (`reproduce` writes its unit here). Files of proprio before the
+    /// pipeline was stored ([`Bundle::pipeline`]) kept their flags here as text.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub settings: Vec<(String, String)>,
 }
 
@@ -41,6 +44,11 @@ struct Header {
     preprocessor: Preprocessor,
     source: Source,
     summary: TrainSummary,
+    // Absent from files written before they were stored.
+    #[serde(default)]
+    pipeline: Option<PipelineConfig>,
+    #[serde(default)]
+    model: Option<serde_json::Value>,
 }
 
 /// A recognizer with its provenance, as stored in a model file.
@@ -48,6 +56,10 @@ pub struct Bundle {
     pub recognizer: Recognizer,
     pub source: Source,
     pub summary: TrainSummary,
+    /// The configuration the recognizer was trained with (`None` in files of older versions).
+    pub pipeline: Option<PipelineConfig>,
+    /// The classifier's hyper-parameters as its registry (`proprio-zoo`) serializes them.
+    pub model: Option<serde_json::Value>,
 }
 
 impl Bundle {
@@ -62,6 +74,8 @@ impl Bundle {
             preprocessor: r.preprocessor.clone(),
             source: self.source.clone(),
             summary: self.summary.clone(),
+            pipeline: self.pipeline.clone(),
+            model: self.model.clone(),
         };
         let header = serde_json::to_vec_pretty(&header).expect("header serializes");
         let payload = r.classifier.to_bytes();
@@ -145,6 +159,8 @@ impl Bundle {
             },
             source: header.source,
             summary: header.summary,
+            pipeline: header.pipeline,
+            model: header.model,
         })
     }
 }

@@ -62,16 +62,22 @@ pub fn group_folds(
     k: usize,
 ) -> Result<Vec<FoldGroups>, RecognitionError> {
     if k < 2 {
-        return Err(RecognitionError::Config(
-            "--folds must be at least 2".into(),
+        return Err(RecognitionError::setting(
+            "folds",
+            k,
+            "cross-validation needs at least 2 folds",
         ));
     }
     if groups.len() < k {
-        return Err(RecognitionError::Config(format!(
-            "--folds {k} needs at least {k} groups, the data has {} ({})",
-            groups.len(),
-            groups.keys().cloned().collect::<Vec<_>>().join(", ")
-        )));
+        return Err(RecognitionError::setting(
+            "folds",
+            k,
+            format!(
+                "as many folds need at least {k} groups, the data has {} ({})",
+                groups.len(),
+                groups.keys().cloned().collect::<Vec<_>>().join(", ")
+            ),
+        ));
     }
     let mut names: Vec<&String> = groups.keys().collect();
     names.sort_by(|a, b| match (a.parse::<f64>(), b.parse::<f64>()) {

@@ -72,8 +72,10 @@ pub fn evaluate(
     vote_windows: Option<usize>,
 ) -> Result<Evaluation, RecognitionError> {
     if vote_windows == Some(0) {
-        return Err(RecognitionError::Config(
-            "--vote-windows must be at least 1".into(),
+        return Err(RecognitionError::setting(
+            "vote_windows",
+            0,
+            "the vote needs at least 1 window",
         ));
     }
     let labels = rec.labels_of(ds)?;

@@ -47,21 +47,29 @@ impl From<LowPass> for LowPassSpec {
 impl LowPass {
     pub fn new(cutoff_hz: f64, order: usize, rate_hz: f64) -> Result<Self, RecognitionError> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(RecognitionError::Config(format!(
-                "sample rate must be positive, got {rate_hz} Hz"
-            )));
+            return Err(RecognitionError::setting(
+                "rate_hz",
+                rate_hz,
+                "the sample rate must be a positive number of Hz",
+            ));
         }
         let nyquist = rate_hz / 2.0;
         if !(cutoff_hz.is_finite() && cutoff_hz > 0.0 && cutoff_hz < nyquist) {
-            return Err(RecognitionError::Config(format!(
-                "filter cutoff must be between 0 and the Nyquist frequency {nyquist} Hz \
-                 (half the sample rate {rate_hz} Hz), got {cutoff_hz} Hz"
-            )));
+            return Err(RecognitionError::setting(
+                "filter",
+                cutoff_hz,
+                format!(
+                    "the cutoff must be between 0 and the Nyquist frequency {nyquist} Hz \
+                     (half the sample rate {rate_hz} Hz)"
+                ),
+            ));
         }
         if !(1..=8).contains(&order) {
-            return Err(RecognitionError::Config(format!(
-                "filter order must be 1 to 8, got {order}"
-            )));
+            return Err(RecognitionError::setting(
+                "filter_order",
+                order,
+                "the filter order must be 1 to 8",
+            ));
         }
         let design = butter_dyn(
             order,

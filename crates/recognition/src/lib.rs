@@ -22,7 +22,7 @@ mod stream;
 mod vote;
 
 pub use bundle::{Bundle, Decoder, Source};
-pub use error::RecognitionError;
+pub use error::{Fix, RecognitionError};
 pub use evaluate::{episode_scores, evaluate, EpisodeScores, Evaluation};
 pub use filter::LowPass;
 pub use pipeline::{train, ClassWeight, PipelineConfig, Recognizer, TrainSummary};

@@ -14,7 +14,7 @@ use crate::preprocess::{
     select, FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures,
 };
 use crate::stream::StreamingRecognizer;
-use crate::RecognitionError;
+use crate::{Fix, RecognitionError};
 
 /// How to weight classes in training (`--class-weight`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -24,6 +24,15 @@ pub enum ClassWeight {
     None,
     /// `n / (m · count(class))`, as scikit-learn's `balanced`.
     Balanced,
+}
+
+impl std::fmt::Display for ClassWeight {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ClassWeight::None => "none",
+            ClassWeight::Balanced => "balanced",
+        })
+    }
 }
 
 impl std::str::FromStr for ClassWeight {
@@ -39,11 +48,21 @@ impl std::str::FromStr for ClassWeight {
     }
 }
 
-/// Everything about training except the classifier's own hyper-parameters.
+/// Everything about training except the classifier's own hyper-parameters: the one
+/// configuration of the pipeline, stored in every model file ([`crate::Bundle::pipeline`]).
 ///
 /// Defaults: angles and torques, zero-referencing, no filter, 10 Hz, `w = 100`, stride 1,
-/// no class weights, seed 0.
-#[derive(Debug, Clone, PartialEq)]
+/// no class weights, seed 0. A field left out of a serialized configuration takes its default.
+///
+/// ```
+/// use proprio_recognition::{PipelineConfig, WindowFeatures};
+/// let cfg = PipelineConfig { window: 50, window_features: WindowFeatures::Stats, ..Default::default() };
+/// let json = serde_json::to_string(&cfg).unwrap();
+/// assert_eq!(serde_json::from_str::<PipelineConfig>(&json).unwrap(), cfg);
+/// assert!(PipelineConfig { stride: 0, ..cfg }.validate().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
     pub features: FeatureSet,
     pub reference: Reference,
@@ -80,21 +99,52 @@ impl Default for PipelineConfig {
 }
 
 impl PipelineConfig {
+    /// Checks each field on its own; [`PipelineConfig::check_trainer`] checks the pair.
     pub fn validate(&self) -> Result<(), RecognitionError> {
         if self.window == 0 {
-            return Err(RecognitionError::Config(
-                "--window must be at least 1".into(),
+            return Err(RecognitionError::setting(
+                "window",
+                0,
+                "a window has at least 1 state",
             ));
         }
         if self.stride == 0 {
-            return Err(RecognitionError::Config(
-                "--stride must be at least 1".into(),
+            return Err(RecognitionError::setting(
+                "stride",
+                0,
+                "the stride must be at least 1",
             ));
         }
         if let FilterChoice::Cutoff(c) = self.filter {
             LowPass::new(c, self.filter_order, self.rate_hz)?;
         }
         Ok(())
+    }
+
+    /// Whether `trainer` can learn from the windows of this configuration: a trainer that
+    /// needs time steps (a sequence model, a delay augmentation) cannot read statistics.
+    pub fn check_trainer(&self, trainer: &dyn Trainer) -> Result<(), RecognitionError> {
+        if self.window_features.is_sequence() {
+            return Ok(());
+        }
+        match trainer.needs_time_steps() {
+            None => Ok(()),
+            Some(need) => {
+                let fix = match need.unless {
+                    Some((field, value)) => Fix::new(field, value),
+                    None => Fix::new("window_features", WindowFeatures::Raw),
+                };
+                Err(RecognitionError::setting(
+                    "window_features",
+                    self.window_features,
+                    format!(
+                        "{}, but these windows are statistics, not time steps",
+                        need.reason
+                    ),
+                )
+                .with_fix(fix))
+            }
+        }
     }
 }
 
@@ -242,6 +292,7 @@ pub fn train(
     trainer: &dyn Trainer,
 ) -> Result<(Recognizer, TrainSummary), RecognitionError> {
     cfg.validate()?;
+    cfg.check_trainer(trainer)?;
     if train.is_empty() {
         return Err(RecognitionError::Mismatch(
             "the training data has no episodes".into(),
@@ -278,12 +329,16 @@ fn fit_with_filter(
     let labels = train.labels();
     let set = build_windows(&pre, &train.episodes, &labels, &map, cfg.window, cfg.stride);
     if set.windows.is_empty() {
-        return Err(RecognitionError::Mismatch(format!(
-            "no training windows: all {} episodes are shorter than the window length {} \
-             (use a smaller --window)",
-            train.len(),
-            cfg.window
-        )));
+        return Err(RecognitionError::setting(
+            "window",
+            cfg.window,
+            format!(
+                "no training windows: all {} episodes are shorter than the window length \
+                 (the longest has {} states)",
+                train.len(),
+                train.episodes.iter().map(|e| e.len()).max().unwrap_or(0)
+            ),
+        ));
     }
     let n_classes = train.classes.len();
     let weights = match cfg.class_weight {
@@ -320,9 +375,10 @@ fn search_filter(
 ) -> Result<(Option<LowPass>, Vec<FilterTrial>), RecognitionError> {
     let (fit_idx, val_idx) = stratified_split(&train.labels(), train.classes.len(), 0.25, cfg.seed);
     if fit_idx.is_empty() || val_idx.is_empty() {
-        return Err(RecognitionError::Mismatch(
-            "--filter auto needs at least two episodes per class to hold some out for validation"
-                .into(),
+        return Err(RecognitionError::setting(
+            "filter",
+            "auto",
+            "the search needs at least two episodes per class to hold some out for validation",
         ));
     }
     let fit_ds = train.subset(&fit_idx);

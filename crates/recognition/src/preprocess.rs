@@ -52,8 +52,9 @@ impl fmt::Display for Reference {
     }
 }
 
-/// The low-pass filter choice (`--filter none|auto|<cutoff Hz>`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// The low-pass filter choice (`--filter none|auto|<cutoff Hz>`), stored as that text.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
 pub enum FilterChoice {
     #[default]
     None,
@@ -80,6 +81,19 @@ impl FromStr for FilterChoice {
                     format!("unknown filter `{s}`: expected `none`, `auto` or a cutoff in Hz such as `2.5`")
                 }),
         }
+    }
+}
+
+impl From<FilterChoice> for String {
+    fn from(f: FilterChoice) -> String {
+        f.to_string()
+    }
+}
+
+impl TryFrom<String> for FilterChoice {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
     }
 }
 
@@ -342,10 +356,14 @@ impl Preprocessor {
                 .iter()
                 .map(|c| format!("{} ({})", c.name, c.role))
                 .collect();
-            return Err(RecognitionError::Mismatch(format!(
-                "no channel has a role selected by --features {features}; the data has: {}",
-                have.join(", ")
-            )));
+            return Err(RecognitionError::setting(
+                "features",
+                features,
+                format!(
+                    "no channel has a selected role; the data has: {}",
+                    have.join(", ")
+                ),
+            ));
         }
         let channels: Vec<Channel> = idx.iter().map(|&i| train.channels[i].clone()).collect();
         let c = channels.len();
@@ -619,6 +637,6 @@ mod tests {
         let e = Preprocessor::fit(&ds(), &fs, Reference::None, None)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("--features actions"), "{e}");
+        assert!(e.contains("features = actions"), "{e}");
     }
 }

@@ -2,10 +2,10 @@
 //! they exercise preprocessing, windows, the vote, streaming and bundles, not a model.
 
 use proprio_data::{Channel, Dataset, Episode, Role, Windows};
-use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
+use proprio_models::{Classifier, ModelError, TimeSteps, Trainer, TrainingSet};
 use proprio_recognition::{
-    episode_scores, evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig, Reference,
-    Source,
+    episode_scores, evaluate, train, Bundle, FeatureSet, FilterChoice, PipelineConfig,
+    RecognitionError, Reference, Source, WindowFeatures,
 };
 
 /// Softmax over negative squared distances to the class means.
@@ -102,6 +102,24 @@ impl Trainer for CentroidTrainer {
             c: x.c,
             means,
         }))
+    }
+}
+
+/// The centroid trainer declaring that it reads windows as sequences, optionally unless one
+/// of its settings changes.
+struct SequenceTrainer(Option<(&'static str, &'static str)>);
+impl Trainer for SequenceTrainer {
+    fn kind(&self) -> &'static str {
+        "centroid"
+    }
+    fn fit(&self, d: &TrainingSet<'_>) -> Result<Box<dyn Classifier>, ModelError> {
+        CentroidTrainer.fit(d)
+    }
+    fn needs_time_steps(&self) -> Option<TimeSteps> {
+        Some(TimeSteps {
+            reason: "it reads sequences".into(),
+            unless: self.0,
+        })
     }
 }
 
@@ -258,7 +276,10 @@ fn short_episodes_are_skipped_and_counted() {
     let err = train(&dataset(2, 5), &config(), &CentroidTrainer)
         .unwrap_err()
         .to_string();
-    assert!(err.contains("shorter than the window length 10"), "{err}");
+    assert!(
+        err.starts_with("window = 10") && err.contains("shorter than the window length"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -315,6 +336,8 @@ fn bundle_round_trip_and_corruption() {
         recognizer: rec,
         source: Source::default(),
         summary,
+        pipeline: Some(cfg.clone()),
+        model: Some(serde_json::json!({"kind": "centroid", "k": 3})),
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.proprio");
@@ -325,6 +348,8 @@ fn bundle_round_trip_and_corruption() {
         .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
     assert_eq!(before, after);
     assert_eq!(back.recognizer.preprocessor.channels.len(), 3);
+    assert_eq!(back.pipeline.as_ref(), Some(&cfg));
+    assert_eq!(back.model, bundle.model);
     assert_eq!(
         std::fs::read_dir(dir.path()).unwrap().count(),
         1,
@@ -353,4 +378,125 @@ fn bundle_round_trip_and_corruption() {
         .unwrap()
         .to_string();
     assert!(e.contains("missing") && e.contains("cannot read"), "{e}");
+}
+
+/// A file of an older proprio: no pipeline nor hyper-parameters in its header, the flags as
+/// text in `source.settings`.
+#[test]
+fn bundles_without_a_stored_pipeline_still_load() {
+    let (rec, summary) = train(&dataset(3, 40), &config(), &CentroidTrainer).unwrap();
+    let test = dataset(1, 40);
+    let before = rec.predict_proba(&rec.windows(&test, 1).unwrap().windows);
+    let bytes = Bundle {
+        recognizer: rec,
+        source: Source::default(),
+        summary,
+        pipeline: Some(config()),
+        model: None,
+    }
+    .to_bytes();
+    // Rewrite the header as an older version wrote it (layout: bundle.rs).
+    let body = &bytes[16..];
+    let n = u64::from_le_bytes(body[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&body[8..8 + n]).unwrap();
+    let h = header.as_object_mut().unwrap();
+    assert!(h.remove("pipeline").is_some() && h.remove("model").is_some());
+    h["source"]["settings"] = serde_json::json!([["window", "10"], ["model", "centroid"]]);
+    let header = serde_json::to_vec(&header).unwrap();
+    let mut new_body = (header.len() as u64).to_le_bytes().to_vec();
+    new_body.extend_from_slice(&header);
+    new_body.extend_from_slice(&body[8 + n..]);
+    let mut old = bytes[..12].to_vec();
+    old.extend_from_slice(&crc32fast::hash(&new_body).to_le_bytes());
+    old.extend_from_slice(&new_body);
+    let back = Bundle::from_bytes(&old, &[decode]).unwrap();
+    assert!(back.pipeline.is_none() && back.model.is_none());
+    assert_eq!(back.source.settings[0], ("window".into(), "10".into()));
+    let after = back
+        .recognizer
+        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
+    assert_eq!(before, after);
+}
+
+#[test]
+fn a_trainer_that_needs_time_steps_refuses_statistics_naming_the_field() {
+    let stats = PipelineConfig {
+        window_features: WindowFeatures::Stats,
+        ..config()
+    };
+    let ds = dataset(3, 40);
+    assert!(train(&ds, &stats, &CentroidTrainer).is_ok());
+    assert!(train(&ds, &config(), &SequenceTrainer(None)).is_ok());
+    match train(&ds, &stats, &SequenceTrainer(None)).unwrap_err() {
+        RecognitionError::Setting {
+            field, value, fix, ..
+        } => {
+            assert_eq!((field, value.as_str()), ("window_features", "stats"));
+            let fix = fix.unwrap();
+            assert_eq!((fix.field, fix.value.as_str()), ("window_features", "raw"));
+        }
+        e => panic!("{e}"),
+    }
+    let e = train(&ds, &stats, &SequenceTrainer(Some(("augment", "none"))))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("window_features = stats") && e.contains("use augment = none"),
+        "{e}"
+    );
+}
+
+#[test]
+fn settings_errors_name_the_field() {
+    let ds = dataset(2, 40);
+    for (cfg, field) in [
+        (
+            PipelineConfig {
+                stride: 0,
+                ..config()
+            },
+            "stride = 0",
+        ),
+        (
+            PipelineConfig {
+                window: 0,
+                ..config()
+            },
+            "window = 0",
+        ),
+        (
+            PipelineConfig {
+                window: 41,
+                ..config()
+            },
+            "window = 41",
+        ),
+        (
+            PipelineConfig {
+                filter: FilterChoice::Cutoff(9.0),
+                ..config()
+            },
+            "filter = 9",
+        ),
+        (
+            PipelineConfig {
+                filter_order: 9,
+                ..config()
+            },
+            "filter_order = 9",
+        ),
+    ] {
+        let e = train(&ds, &cfg, &CentroidTrainer).unwrap_err().to_string();
+        assert!(e.starts_with(field), "{field}: {e}");
+    }
+    let json = r#"{"window": 12, "windw": 3}"#;
+    let e = serde_json::from_str::<PipelineConfig>(json)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("windw"), "{e}");
+    let cfg: PipelineConfig = serde_json::from_str(r#"{"window": 12, "filter": "2.5"}"#).unwrap();
+    assert_eq!(
+        (cfg.window, cfg.filter, cfg.stride),
+        (12, FilterChoice::Cutoff(2.5), 1)
+    );
 }

@@ -2,7 +2,8 @@
 //! the simulated hand with the six OpenHand objects and compares the ranges of the actuator
 //! signals in the recordings' own units (normalised position, Present Current counts).
 //!
-//! `cargo run --release -p proprio-sim --example calibrate -- /work/shared/data/openhand/train.csv.gz [episodes per object]`
+//! `cargo run --release -p proprio-sim --example calibrate -- [train.csv.gz [episodes per object]]`
+//! (default: the shared copy beside the checkout).
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -19,7 +20,9 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 fn main() {
     let path = std::env::args()
         .nth(1)
-        .unwrap_or_else(|| "/work/shared/data/openhand/train.csv.gz".into());
+        .map(std::path::PathBuf::from)
+        .or_else(proprio_data::openhand::shared_copy)
+        .expect("give the path of the OpenHand recordings (train.csv.gz)");
     let per_object: usize = std::env::args()
         .nth(2)
         .and_then(|s| s.parse().ok())

@@ -54,17 +54,18 @@ pub struct ReplayColumns {
 }
 
 impl ReplayColumns {
-    /// The columns of the OpenHand recordings (`shared/data/openhand/README.md`).
+    /// The columns of the OpenHand recordings ([`proprio_data::openhand`]).
     pub fn openhand() -> Self {
+        use proprio_data::openhand as oh;
         let s = |x: &str| x.to_string();
         ReplayColumns {
-            angles: [s("actuator_pos_1"), s("actuator_pos_2")],
-            torques: [s("actuator_load_1"), s("actuator_load_2")],
-            actions: vec![s("action_1"), s("action_2")],
-            targets: [s("target_pos_1"), s("target_pos_2")],
-            pose: [s("object_x_m"), s("object_y_m"), s("object_yaw_rad")],
-            tips: Some([s("tip_force_1"), s("tip_force_2")]),
-            time: s("time_s"),
+            angles: oh::ANGLES.map(s),
+            torques: oh::TORQUES.map(s),
+            actions: oh::ACTIONS.map(s).to_vec(),
+            targets: oh::TARGETS.map(s),
+            pose: oh::POSE.map(s),
+            tips: Some(oh::TIPS.map(s)),
+            time: s(oh::TIME),
         }
     }
 

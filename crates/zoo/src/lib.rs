@@ -1,0 +1,448 @@
+//! The model registry: the one list of the paper's classifiers (§IV-B), their
+//! hyper-parameters, how to make a trainer of each, and how to read each back from a model
+//! file. The CLI and the experiments go through it; nothing else lists model kinds.
+//!
+//! ```
+//! use proprio_recognition::PipelineConfig;
+//! use proprio_zoo::{trainer, ModelKind, ModelSpec, Runtime};
+//!
+//! let kind: ModelKind = "FC-NN".parse().unwrap();
+//! let spec = ModelSpec::new(ModelKind::Rf).trees(50);
+//! let t = trainer(&spec, &PipelineConfig::default(), &Runtime::default()).unwrap();
+//! assert_eq!((kind, t.kind()), (ModelKind::Fcnn, "rf"));
+//! ```
+//!
+//! | kind | model | defaults (the paper's and scikit-learn's) |
+//! | --- | --- | --- |
+//! | `rf` | [`RandomForest`] | 100 trees, Gini, `sqrt` features, bootstrap |
+//! | `svm` | [`Svm`] | RBF, C = 1, gamma `scale`, Platt probabilities |
+//! | `fcnn` | FC-NN ([`NeuralParams`]) | flattened window → 128 → 64 → softmax |
+//! | `lstm` | LSTM | 128, 64, 32 units, last hidden state → softmax |
+//! | `tcn` | TCN | residual blocks of 256, 256, 128 filters, dilations 1, 2, 4 |
+
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use proprio_models::{Gamma, MaxFeatures, ModelError, RandomForest, Svm, Trainer};
+use proprio_neural::{Augment, Device, Network, NeuralParams};
+use proprio_recognition::{Decoder, PipelineConfig};
+use serde::{Deserialize, Serialize};
+
+/// The classifiers of the paper (§IV-B).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    Rf,
+    Svm,
+    Fcnn,
+    Lstm,
+    Tcn,
+}
+
+impl ModelKind {
+    /// Every kind, in the column order of the paper's Table I.
+    pub const ALL: [ModelKind; 5] = [
+        ModelKind::Lstm,
+        ModelKind::Tcn,
+        ModelKind::Fcnn,
+        ModelKind::Rf,
+        ModelKind::Svm,
+    ];
+
+    /// The command-line name (`rf`, `svm`, `fcnn`, `lstm`, `tcn`), also the kind of the
+    /// model file.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Rf => "rf",
+            ModelKind::Svm => "svm",
+            ModelKind::Fcnn => "fcnn",
+            ModelKind::Lstm => "lstm",
+            ModelKind::Tcn => "tcn",
+        }
+    }
+
+    /// The paper's name (`RF`, `SVM`, `FC-NN`, `LSTM`, `TCN`).
+    pub fn label(self) -> &'static str {
+        match self {
+            ModelKind::Rf => "RF",
+            ModelKind::Svm => "SVM",
+            ModelKind::Fcnn => "FC-NN",
+            ModelKind::Lstm => "LSTM",
+            ModelKind::Tcn => "TCN",
+        }
+    }
+
+    /// One line on the model and its defaults (the CLI's help).
+    pub fn help(self) -> &'static str {
+        match self {
+            ModelKind::Rf => "Random Forest (100 trees, Gini, sqrt features, bootstrap)",
+            ModelKind::Svm => "RBF support vector machine (C=1, gamma scale, Platt probabilities)",
+            ModelKind::Fcnn => "Fully-connected network: flattened window -> 128 -> 64 -> softmax",
+            ModelKind::Lstm => "LSTM: 128, 64, 32 units, last hidden state -> softmax",
+            ModelKind::Tcn => {
+                "Temporal convolutional network: residual blocks of 256, 256, 128 filters, dilations 1, 2, 4"
+            }
+        }
+    }
+
+    /// Sequence models read a window in time order (statistics of a window are no sequence).
+    pub fn reads_sequences(self) -> bool {
+        self.network().is_some_and(|n| n != Network::Fcnn)
+    }
+
+    /// Networks train by epochs (and draw their own progress bar).
+    pub fn is_network(self) -> bool {
+        self.network().is_some()
+    }
+
+    fn network(self) -> Option<Network> {
+        match self {
+            ModelKind::Rf | ModelKind::Svm => None,
+            ModelKind::Fcnn => Some(Network::Fcnn),
+            ModelKind::Lstm => Some(Network::Lstm),
+            ModelKind::Tcn => Some(Network::Tcn),
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ModelKind {
+    type Err = String;
+    /// The command-line names and the paper's (`FC-NN`), in any case.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let s = s.trim();
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name().eq_ignore_ascii_case(s) || k.label().eq_ignore_ascii_case(s))
+            .ok_or_else(|| format!("unknown model `{s}`: expected rf, svm, fcnn, lstm or tcn"))
+    }
+}
+
+#[cfg(feature = "clap")]
+impl clap::ValueEnum for ModelKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        &ModelKind::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        let mut v = clap::builder::PossibleValue::new(self.name()).help(self.help());
+        if !self.label().eq_ignore_ascii_case(self.name()) {
+            v = v.alias(self.label());
+        }
+        Some(v)
+    }
+}
+
+/// The hyper-parameters of a classifier: its kind and what differs from the kind's defaults
+/// (`None`: the paper's value, as the model's own builder gives it). Serialized into every
+/// model file ([`proprio_recognition::Bundle::model`]). Settings of other kinds are ignored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    pub kind: ModelKind,
+    /// RF: number of trees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trees: Option<usize>,
+    /// RF: maximum depth (`None`: unlimited).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_depth: Option<usize>,
+    /// RF: minimum samples in a leaf.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_samples_leaf: Option<usize>,
+    /// RF: features tried per split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_features: Option<MaxFeatures>,
+    /// SVM: regularization C.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub svm_c: Option<f64>,
+    /// SVM: RBF gamma.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub svm_gamma: Option<Gamma>,
+    /// Networks: maximum epochs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epochs: Option<usize>,
+    /// Networks: batch size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch_size: Option<usize>,
+    /// Networks: early-stopping patience in epochs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub patience: Option<usize>,
+    /// Networks: learning rate at the start and its floor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning_rate: Option<(f64, f64)>,
+    /// Networks: dropout rate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dropout: Option<f64>,
+    /// Networks: L1 penalty factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub l1: Option<f64>,
+    /// Networks: augmentation of the training windows (default: the network's, and none for
+    /// windows of statistics, which have no time to shift).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub augment: Option<Augment>,
+}
+
+impl ModelSpec {
+    /// `kind` with every default.
+    pub fn new(kind: ModelKind) -> Self {
+        ModelSpec {
+            kind,
+            trees: None,
+            max_depth: None,
+            min_samples_leaf: None,
+            max_features: None,
+            svm_c: None,
+            svm_gamma: None,
+            epochs: None,
+            batch_size: None,
+            patience: None,
+            learning_rate: None,
+            dropout: None,
+            l1: None,
+            augment: None,
+        }
+    }
+
+    /// RF: number of trees.
+    pub fn trees(mut self, n: usize) -> Self {
+        self.trees = Some(n);
+        self
+    }
+
+    /// Networks: maximum epochs.
+    pub fn epochs(mut self, n: usize) -> Self {
+        self.epochs = Some(n);
+        self
+    }
+
+    /// Networks: early-stopping patience.
+    pub fn patience(mut self, n: usize) -> Self {
+        self.patience = Some(n);
+        self
+    }
+
+    /// The spec without the settings its kind does not read (a forest has no epochs).
+    pub fn own(self) -> Self {
+        let kind = self.kind;
+        let mut s = ModelSpec::new(kind);
+        match kind {
+            ModelKind::Rf => {
+                s.trees = self.trees;
+                s.max_depth = self.max_depth;
+                s.min_samples_leaf = self.min_samples_leaf;
+                s.max_features = self.max_features;
+            }
+            ModelKind::Svm => {
+                s.svm_c = self.svm_c;
+                s.svm_gamma = self.svm_gamma;
+            }
+            ModelKind::Fcnn | ModelKind::Lstm | ModelKind::Tcn => {
+                s = ModelSpec {
+                    kind,
+                    epochs: self.epochs,
+                    batch_size: self.batch_size,
+                    patience: self.patience,
+                    learning_rate: self.learning_rate,
+                    dropout: self.dropout,
+                    l1: self.l1,
+                    augment: self.augment,
+                    ..s
+                };
+            }
+        }
+        s
+    }
+
+    /// The spec as stored in a model file: the kind and its own settings.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self.clone().own()).expect("a model spec serializes")
+    }
+
+    /// The spec of a model file (`None` when the file has none or another registry's).
+    pub fn from_json(v: &serde_json::Value) -> Option<Self> {
+        serde_json::from_value(v.clone()).ok()
+    }
+}
+
+/// How training runs, which is no property of the model: the device, the per-epoch log and
+/// the progress bar of networks.
+#[derive(Debug, Clone, Default)]
+pub struct Runtime {
+    pub device: Device,
+    /// Per-epoch loss and accuracy as CSV.
+    pub log: Option<PathBuf>,
+    /// Draw the per-epoch progress bar.
+    pub progress: bool,
+}
+
+/// A checked trainer of `spec` for the windows of `pipeline`. Whether the pair fits (a
+/// sequence model on statistics) is checked when training, by
+/// [`PipelineConfig::check_trainer`].
+pub fn trainer(
+    spec: &ModelSpec,
+    pipeline: &PipelineConfig,
+    runtime: &Runtime,
+) -> Result<Box<dyn Trainer>, ModelError> {
+    let Some(network) = spec.kind.network() else {
+        return Ok(match spec.kind {
+            ModelKind::Rf => {
+                let mut p = RandomForest::params();
+                if let Some(n) = spec.trees {
+                    p = p.n_trees(n);
+                }
+                if spec.max_depth.is_some() {
+                    p = p.max_depth(spec.max_depth);
+                }
+                if let Some(n) = spec.min_samples_leaf {
+                    p = p.min_samples_leaf(n);
+                }
+                if let Some(m) = spec.max_features {
+                    p = p.max_features(m);
+                }
+                Box::new(p.check()?)
+            }
+            _ => {
+                let mut p = Svm::params();
+                if let Some(c) = spec.svm_c {
+                    p = p.c(c);
+                }
+                if let Some(g) = spec.svm_gamma {
+                    p = p.gamma(g);
+                }
+                Box::new(p.check()?)
+            }
+        });
+    };
+    let mut p = NeuralParams::new(network)
+        .device(runtime.device)
+        .log(runtime.log.clone())
+        .progress(runtime.progress);
+    if let Some(e) = spec.epochs {
+        p = p.epochs(e);
+    }
+    if let Some(b) = spec.batch_size {
+        p = p.batch_size(b);
+    }
+    if let Some(n) = spec.patience {
+        p = p.patience(n);
+    }
+    if let Some((start, end)) = spec.learning_rate {
+        p = p.learning_rate(start, end);
+    }
+    if let Some(d) = spec.dropout {
+        p = p.dropout(d);
+    }
+    if let Some(l) = spec.l1 {
+        p = p.l1(l);
+    }
+    match spec.augment {
+        Some(a) => p = p.augment(a),
+        // A delay shifts rows in time; rows of statistics are no time steps.
+        None if !pipeline.window_features.is_sequence() => p = p.augment(Augment::None),
+        None => {}
+    }
+    Ok(Box::new(p.check()?))
+}
+
+/// Decoders of every model kind this build can read.
+pub fn decoders() -> Vec<Decoder> {
+    vec![proprio_models::decode, proprio_neural::decode]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proprio_recognition::WindowFeatures;
+
+    #[test]
+    fn names_round_trip_and_unknown_names_are_refused() {
+        for k in ModelKind::ALL {
+            assert_eq!(k.name().parse::<ModelKind>().unwrap(), k);
+            assert_eq!(k.label().parse::<ModelKind>().unwrap(), k);
+        }
+        assert_eq!("fc-nn".parse::<ModelKind>().unwrap(), ModelKind::Fcnn);
+        assert!("knn"
+            .parse::<ModelKind>()
+            .unwrap_err()
+            .contains("expected rf"));
+    }
+
+    /// The registry's names are the kinds the trainers write into model files, and the
+    /// decoders read them back.
+    #[test]
+    fn every_kind_trains_under_its_own_name_and_is_decodable() {
+        let cfg = PipelineConfig::default();
+        for k in ModelKind::ALL {
+            let t = trainer(&ModelSpec::new(k), &cfg, &Runtime::default()).unwrap();
+            assert_eq!(t.kind(), k.name());
+            assert_eq!(
+                t.needs_time_steps().is_some() && k != ModelKind::Fcnn,
+                k.reads_sequences(),
+                "{k}"
+            );
+            let known = decoders().iter().any(|d| d(k.name(), &[]).is_some());
+            assert!(known, "no decoder for {k}");
+        }
+    }
+
+    #[test]
+    fn statistics_drop_the_default_delay_but_not_an_asked_one() {
+        let stats = PipelineConfig {
+            window_features: WindowFeatures::Stats,
+            ..Default::default()
+        };
+        let rt = Runtime::default();
+        let fcnn = ModelSpec::new(ModelKind::Fcnn);
+        assert!(trainer(&fcnn, &PipelineConfig::default(), &rt)
+            .unwrap()
+            .needs_time_steps()
+            .is_some());
+        let t = trainer(&fcnn, &stats, &rt).unwrap();
+        assert!(t.needs_time_steps().is_none());
+        assert!(stats.check_trainer(t.as_ref()).is_ok());
+        let asked = ModelSpec {
+            augment: Some(Augment::Delay),
+            ..fcnn
+        };
+        let t = trainer(&asked, &stats, &rt).unwrap();
+        let e = stats.check_trainer(t.as_ref()).unwrap_err().to_string();
+        assert!(e.contains("augment = none"), "{e}");
+        let lstm = trainer(&ModelSpec::new(ModelKind::Lstm), &stats, &rt).unwrap();
+        let e = stats.check_trainer(lstm.as_ref()).unwrap_err().to_string();
+        assert!(e.contains("window_features = raw"), "{e}");
+    }
+
+    #[test]
+    fn specs_round_trip_and_invalid_values_are_refused() {
+        let rf = ModelSpec {
+            max_features: Some(MaxFeatures::Count(3)),
+            ..ModelSpec::new(ModelKind::Rf).trees(7)
+        };
+        let svm = ModelSpec {
+            svm_gamma: Some(Gamma::Value(0.5)),
+            ..ModelSpec::new(ModelKind::Svm)
+        };
+        let tcn = ModelSpec {
+            learning_rate: Some((1e-3, 1e-5)),
+            augment: Some(Augment::None),
+            ..ModelSpec::new(ModelKind::Tcn).epochs(3)
+        };
+        for spec in [rf, svm, tcn] {
+            assert_eq!(ModelSpec::from_json(&spec.to_json()), Some(spec));
+        }
+        let json = ModelSpec::new(ModelKind::Svm).trees(3).to_json();
+        assert_eq!(
+            json,
+            serde_json::json!({"kind": "svm"}),
+            "no forest setting on an SVM"
+        );
+        let bad = ModelSpec::new(ModelKind::Rf).trees(0);
+        assert!(trainer(&bad, &PipelineConfig::default(), &Runtime::default()).is_err());
+    }
+}
