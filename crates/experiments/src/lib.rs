@@ -7,7 +7,8 @@
 //! * [`protocol`]: sizes — the paper's, or a quick run.
 //! * [`run`]: datasets, units of work (one fit and its scores), the resumable cache.
 //! * [`score`]: single-inference and majority-vote success from window distributions.
-//! * [`experiments`]: the ten experiments (tables, figures, records).
+//! * [`experiments`]: the registry of the ten experiments, one module each (units, tables,
+//!   figures, records).
 //! * [`paper`]: the paper's published numbers, printed beside ours.
 //! * [`report`]: `report.md`, `results.json`, `results.csv`.
 //!

@@ -65,6 +65,26 @@ pub struct Record {
     pub paper: Option<f64>,
 }
 
+impl Record {
+    /// The x of a curve.
+    pub fn at(mut self, x: f64) -> Self {
+        self.x = Some(x);
+        self
+    }
+
+    /// The standard deviation over repeats.
+    pub fn std(mut self, std: f64) -> Self {
+        self.std = Some(std);
+        self
+    }
+
+    /// The paper's figure, where it has one.
+    pub fn paper(mut self, paper: Option<f64>) -> Self {
+        self.paper = paper;
+        self
+    }
+}
+
 /// A figure file of the report.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FigureRef {

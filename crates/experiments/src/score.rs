@@ -3,24 +3,18 @@
 //! itself, or its shape category for the generalization set).
 
 use proprio_models::argmax;
-use proprio_recognition::EpisodeScores;
+use proprio_recognition::{metrics, EpisodeScores, MajorityVote};
 
 /// Whether predicting class index `predicted` for episode `e` is a success.
 pub type Success<'a> = &'a dyn Fn(&EpisodeScores, usize) -> bool;
 
 /// The vote's distribution after the first `t` windows (sum of distributions / t, eq. 6).
 pub fn vote_after(e: &EpisodeScores, m: usize, t: usize) -> Vec<f64> {
-    let t = t.min(e.windows(m));
-    let mut sum = vec![0.0; m];
-    for k in 0..t {
-        for (s, p) in sum.iter_mut().zip(e.window(k, m)) {
-            *s += p;
-        }
+    let mut vote = MajorityVote::new(m);
+    for k in 0..t.min(e.windows(m)) {
+        vote.add(e.window(k, m));
     }
-    if t > 0 {
-        sum.iter_mut().for_each(|s| *s /= t as f64);
-    }
-    sum
+    vote.distribution()
 }
 
 /// Fraction of all windows whose single inference succeeds.
@@ -81,22 +75,25 @@ pub fn vote_curve(scores: &[EpisodeScores], m: usize, ok: Success) -> Vec<f64> {
 /// predicted), over episodes whose label is one of `classes`.
 pub fn confusion(scores: &[EpisodeScores], classes: &[String]) -> Vec<Vec<f64>> {
     let m = classes.len();
-    let mut c = vec![vec![0.0; m]; m];
+    let (mut truth, mut predicted) = (Vec::new(), Vec::new());
     for e in scores {
         let Some(r) = classes.iter().position(|x| *x == e.label) else {
             continue;
         };
         for t in 0..e.windows(m) {
-            c[r][argmax(e.window(t, m))] += 1.0;
+            truth.push(r);
+            predicted.push(argmax(e.window(t, m)));
         }
     }
-    for row in &mut c {
-        let s: f64 = row.iter().sum();
-        if s > 0.0 {
-            row.iter_mut().for_each(|x| *x /= s);
-        }
-    }
-    c
+    metrics::confusion(&truth, &predicted, m)
+        .into_iter()
+        .map(|row| {
+            let s: usize = row.iter().sum();
+            row.iter()
+                .map(|&x| if s > 0 { x as f64 / s as f64 } else { 0.0 })
+                .collect()
+        })
+        .collect()
 }
 
 fn ratio(a: usize, b: usize) -> f64 {
