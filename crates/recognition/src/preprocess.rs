@@ -438,15 +438,24 @@ impl Preprocessor {
     fn reference_only(&self, raw: &[f64]) -> Vec<f64> {
         let c = self.n_channels();
         let mut out = raw.to_vec();
-        if self.reference == Reference::First && raw.len() >= c {
+        if raw.len() >= c {
             let first = raw[..c].to_vec();
             for state in out.chunks_mut(c) {
-                for k in 0..c {
-                    state[k] -= first[k];
-                }
+                self.reference_state(state, &first);
             }
         }
         out
+    }
+
+    /// Zero-referencing (§II-B) of one state against its episode's first state, `x_j − x_0`
+    /// (nothing with [`Reference::None`]). Offline windows and the streaming recognizer both
+    /// go through here, so that they compute the same numbers.
+    pub fn reference_state(&self, state: &mut [f64], first: &[f64]) {
+        if self.reference == Reference::First {
+            for (v, f) in state.iter_mut().zip(first) {
+                *v -= f;
+            }
+        }
     }
 
     /// Referenced and standardized states of an episode given in model channel order.

@@ -71,12 +71,8 @@ impl<'a> StreamingRecognizer<'a> {
             )));
         }
         let mut x = state.to_vec();
-        if pre.reference == crate::Reference::First {
-            let first = self.first.get_or_insert_with(|| state.to_vec());
-            for (v, f) in x.iter_mut().zip(first.iter()) {
-                *v -= f;
-            }
-        }
+        let first = self.first.get_or_insert_with(|| state.to_vec());
+        pre.reference_state(&mut x, first);
         pre.standardize(&mut x);
         let w = self.rec.window;
         if self.buffer.len() == w * c {
