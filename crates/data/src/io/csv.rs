@@ -61,6 +61,41 @@ pub(crate) fn sniff_gzip<R: Read>(mut r: R) -> io::Result<MaybeGz<R>> {
     })
 }
 
+/// The sniffed input with its first line read ahead, and whether that line ends in CRLF.
+pub(crate) type Lined<R> = Peeked<MaybeGz<R>>;
+
+/// Reads ahead to the end of the first line (at most 1 MiB) and puts it back. The csv crate
+/// counts a CRLF record's line before its `\n`, so every data row of a CRLF file would be
+/// reported one line early; [`LineFix`] adds that line back.
+fn sniff_lines<R: Read>(mut r: MaybeGz<R>) -> io::Result<(Lined<R>, LineFix)> {
+    let mut head = Vec::new();
+    let mut buf = [0u8; 8192];
+    while !head.contains(&b'\n') && head.len() < (1 << 20) {
+        match r.read(&mut buf) {
+            Ok(0) => break,
+            Ok(k) => head.extend_from_slice(&buf[..k]),
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    let crlf = head
+        .iter()
+        .position(|&b| b == b'\n')
+        .is_some_and(|i| i > 0 && head[i - 1] == b'\r');
+    Ok((Cursor::new(head).chain(r), LineFix(crlf as u64)))
+}
+
+/// What to add to the csv crate's line of a record after the header to get the line an
+/// editor shows (1-based, the header line 1).
+#[derive(Debug, Clone, Copy)]
+struct LineFix(u64);
+
+impl LineFix {
+    fn line(self, pos: Option<&csv::Position>) -> u64 {
+        pos.map_or(0, |p| p.line() + self.0)
+    }
+}
+
 /// The id of the single episode of a file without an episode column: its name without
 /// `.gz` and `.csv` (or another last extension).
 pub(crate) fn file_stem(source: &str) -> String {
@@ -92,8 +127,8 @@ pub(crate) fn parse_value(b: &[u8]) -> Result<f64, String> {
     }
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> DataError {
-    let line = e.position().map(|p| p.line());
+fn csv_error(path: &Path, e: csv::Error, fix: LineFix) -> DataError {
+    let line = e.position().map(|p| fix.line(Some(p)));
     match e.into_kind() {
         csv::ErrorKind::Io(io) => DataError::io(path, io),
         other => DataError::at(path, line, None, format!("malformed CSV: {other:?}")),
@@ -108,7 +143,10 @@ struct Header {
 
 impl Header {
     fn read<R: Read>(rdr: &mut csv::Reader<R>, path: &Path) -> Result<Self, DataError> {
-        let rec = rdr.byte_headers().map_err(|e| csv_error(path, e))?;
+        // The header is the first line: nothing to fix.
+        let rec = rdr
+            .byte_headers()
+            .map_err(|e| csv_error(path, e, LineFix(0)))?;
         let mut names: Vec<String> = rec
             .iter()
             .map(|f| String::from_utf8_lossy(f).trim().to_string())
@@ -182,8 +220,14 @@ fn csv_reader<R: Read>(r: R) -> csv::Reader<R> {
         .from_reader(r)
 }
 
-fn line_of(rec: &csv::ByteRecord) -> u64 {
-    rec.position().map(|p| p.line()).unwrap_or(0)
+/// The sniffed, line-checked csv reader of `reader`.
+fn open_csv<R: Read>(
+    reader: R,
+    path: &Path,
+) -> Result<(csv::Reader<Lined<R>>, LineFix), DataError> {
+    let input = sniff_gzip(reader).map_err(|e| DataError::io(path, e))?;
+    let (input, fix) = sniff_lines(input).map_err(|e| DataError::io(path, e))?;
+    Ok((csv_reader(input), fix))
 }
 
 /// Channels named by the column flags, in role order angles, torques, actions, signals, truth.
@@ -240,8 +284,7 @@ pub fn read_csv_from<R: Read>(
     let path = PathBuf::from(source);
     let label_col = require_label(&path, cols)?;
     let channels = requested_channels(&path, cols)?;
-    let input = sniff_gzip(reader).map_err(|e| DataError::io(&path, e))?;
-    let mut rdr = csv_reader(input);
+    let (mut rdr, fix) = open_csv(reader, &path)?;
     let header = Header::read(&mut rdr, &path)?;
 
     let ep_i = cols
@@ -278,9 +321,9 @@ pub fn read_csv_from<R: Read>(
     };
     while rdr
         .read_byte_record(&mut rec)
-        .map_err(|e| csv_error(&path, e))?
+        .map_err(|e| csv_error(&path, e, fix))?
     {
-        let line = line_of(&rec);
+        let line = fix.line(rec.position());
         if rec.len() != header.names.len() {
             return Err(header.ragged(line, rec.len()));
         }
@@ -327,7 +370,8 @@ pub fn read_csv_from<R: Read>(
 /// Input may be gzip. Rows are yielded as they are read, so a live pipe is recognised step by
 /// step instead of after end of input.
 pub struct CsvStateStream<R: Read> {
-    rdr: csv::Reader<MaybeGz<R>>,
+    rdr: csv::Reader<Lined<R>>,
+    fix: LineFix,
     header: Header,
     chan_i: Vec<usize>,
     ep_i: Option<usize>,
@@ -351,8 +395,7 @@ impl<R: Read> CsvStateStream<R> {
                 "no channel columns to read",
             ));
         }
-        let input = sniff_gzip(reader).map_err(|e| DataError::io(&path, e))?;
-        let mut rdr = csv_reader(input);
+        let (mut rdr, fix) = open_csv(reader, &path)?;
         let header = Header::read(&mut rdr, &path)?;
         let chan_i = channel_names
             .iter()
@@ -361,6 +404,7 @@ impl<R: Read> CsvStateStream<R> {
         let ep_i = episode_col.map(|c| header.find(c)).transpose()?;
         Ok(CsvStateStream {
             rdr,
+            fix,
             header,
             chan_i,
             ep_i,
@@ -412,10 +456,10 @@ impl<R: Read> Iterator for CsvStateStream<R> {
         match self.rdr.read_byte_record(&mut self.rec) {
             Ok(false) => None,
             Ok(true) => {
-                self.line = line_of(&self.rec);
+                self.line = self.fix.line(self.rec.position());
                 Some(self.row())
             }
-            Err(e) => Some(Err(csv_error(&self.header.path, e))),
+            Err(e) => Some(Err(csv_error(&self.header.path, e, self.fix))),
         }
     }
 }
@@ -636,5 +680,44 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(e.contains("column `t`"), "{e}");
+    }
+
+    /// Lines as an editor shows them (1-based, the header line 1): LF and CRLF endings, plain
+    /// and gzipped, a bad value early and late in the file, and the streaming reader.
+    #[test]
+    fn error_lines_are_the_editors_for_lf_crlf_and_gzip() {
+        let dir = tempfile::tempdir().unwrap();
+        for bad_line in [2usize, 3, 100] {
+            let mut rows = vec!["ep,obj,plan,t,a".to_string()];
+            for k in 2..bad_line {
+                rows.push(format!("e{},s,1,{k},0.1", k / 20));
+            }
+            rows.push("e9,s,1,abc,0.1".into());
+            rows.push("e9,s,1,1,0.1".into());
+            for (ending, name) in [("\n", "lf"), ("\r\n", "crlf")] {
+                let text = rows.join(ending) + ending;
+                let want = format!(":{bad_line}, column `t`");
+                let e = err(&text);
+                assert!(e.contains(&want), "{name} line {bad_line}: {e}");
+                let gz = dir.path().join(format!("{name}{bad_line}.csv.gz"));
+                let mut enc = flate2::write::GzEncoder::new(
+                    std::fs::File::create(&gz).unwrap(),
+                    flate2::Compression::default(),
+                );
+                enc.write_all(text.as_bytes()).unwrap();
+                enc.finish().unwrap();
+                let e = read_csv(&gz, &cols()).unwrap_err().to_string();
+                assert!(e.contains(&want), "gzip {name} line {bad_line}: {e}");
+                let names = vec!["t".to_string()];
+                let s = CsvStateStream::new(text.as_bytes(), "-", &names, None).unwrap();
+                let e = s.filter_map(Result::err).next().unwrap().to_string();
+                assert!(e.contains(&format!("-:{bad_line}")), "stream {name}: {e}");
+            }
+        }
+        // Ragged rows and the header itself, in CRLF.
+        let e = err("ep,obj,plan,t,a\r\ne1,s,1,1,0.1\r\ne1,s,1,1\r\n");
+        assert!(e.contains("dir/x.csv:3") && e.contains("ragged"), "{e}");
+        let e = err("ep,obj,plan,a\r\ne1,s,1,0.1\r\n");
+        assert!(e.contains("dir/x.csv:1") && e.contains("column `t`"), "{e}");
     }
 }

@@ -282,6 +282,16 @@ mod tests {
     }
 
     #[test]
+    fn crlf_files_give_the_same_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.ts");
+        let text = format!("{HEAD}1,2:3,4:a\n1,2:3,?:a\n").replace('\n', "\r\n");
+        std::fs::write(&p, text).unwrap();
+        let e = read_ts(&p).unwrap_err().to_string();
+        assert!(e.contains("t.ts:11") && e.contains("column `dim_1`"), "{e}");
+    }
+
+    #[test]
     fn undeclared_label_is_rejected() {
         let e = err("1,2:3,4:c\n");
         assert!(
