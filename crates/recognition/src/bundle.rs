@@ -150,6 +150,21 @@ impl Bundle {
                 "the model file is inconsistent: class count differs from the classifier's".into(),
             );
         }
+        // The windows the preprocessing will make must be those the classifier was fitted on.
+        let expected = (
+            header.preprocessor.rows(header.window),
+            header.preprocessor.n_channels(),
+        );
+        if classifier.input_shape() != expected {
+            return Err(format!(
+                "the model file is inconsistent: its preprocessing makes windows of {} × {} \
+                 (rows × channels), but the classifier was fitted on {} × {}",
+                expected.0,
+                expected.1,
+                classifier.input_shape().0,
+                classifier.input_shape().1
+            ));
+        }
         Ok(Bundle {
             recognizer: Recognizer {
                 classes: header.classes,

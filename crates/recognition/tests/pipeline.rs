@@ -365,6 +365,13 @@ fn bundle_round_trip_and_corruption() {
         .err()
         .unwrap();
     assert!(e.contains("corrupt"), "{e}");
+    // A header whose window disagrees with the classifier's input (CRC made valid again).
+    let mut h = bundle_header_json(&std::fs::read(&path).unwrap());
+    h["window"] = serde_json::json!(12);
+    let e = Bundle::from_bytes(&with_header(&std::fs::read(&path).unwrap(), &h), &[decode])
+        .err()
+        .unwrap();
+    assert!(e.contains("inconsistent") && e.contains("12 × 3"), "{e}");
     let mut v2 = std::fs::read(&path).unwrap();
     v2[8] = 2;
     let e = Bundle::from_bytes(&v2, &[decode]).err().unwrap();
@@ -378,6 +385,26 @@ fn bundle_round_trip_and_corruption() {
         .unwrap()
         .to_string();
     assert!(e.contains("missing") && e.contains("cannot read"), "{e}");
+}
+
+/// The JSON header of a model file's bytes (layout: bundle.rs).
+fn bundle_header_json(bytes: &[u8]) -> serde_json::Value {
+    let n = u64::from_le_bytes(bytes[16..24].try_into().unwrap()) as usize;
+    serde_json::from_slice(&bytes[24..24 + n]).unwrap()
+}
+
+/// The model file's bytes with another header, the checksum recomputed.
+fn with_header(bytes: &[u8], header: &serde_json::Value) -> Vec<u8> {
+    let body = &bytes[16..];
+    let n = u64::from_le_bytes(body[..8].try_into().unwrap()) as usize;
+    let header = serde_json::to_vec(header).unwrap();
+    let mut new_body = (header.len() as u64).to_le_bytes().to_vec();
+    new_body.extend_from_slice(&header);
+    new_body.extend_from_slice(&body[8 + n..]);
+    let mut out = bytes[..12].to_vec();
+    out.extend_from_slice(&crc32fast::hash(&new_body).to_le_bytes());
+    out.extend_from_slice(&new_body);
+    out
 }
 
 /// A file of an older proprio: no pipeline nor hyper-parameters in its header, the flags as
@@ -395,20 +422,12 @@ fn bundles_without_a_stored_pipeline_still_load() {
         model: None,
     }
     .to_bytes();
-    // Rewrite the header as an older version wrote it (layout: bundle.rs).
-    let body = &bytes[16..];
-    let n = u64::from_le_bytes(body[..8].try_into().unwrap()) as usize;
-    let mut header: serde_json::Value = serde_json::from_slice(&body[8..8 + n]).unwrap();
+    // Rewrite the header as an older version wrote it.
+    let mut header = bundle_header_json(&bytes);
     let h = header.as_object_mut().unwrap();
     assert!(h.remove("pipeline").is_some() && h.remove("model").is_some());
     h["source"]["settings"] = serde_json::json!([["window", "10"], ["model", "centroid"]]);
-    let header = serde_json::to_vec(&header).unwrap();
-    let mut new_body = (header.len() as u64).to_le_bytes().to_vec();
-    new_body.extend_from_slice(&header);
-    new_body.extend_from_slice(&body[8 + n..]);
-    let mut old = bytes[..12].to_vec();
-    old.extend_from_slice(&crc32fast::hash(&new_body).to_le_bytes());
-    old.extend_from_slice(&new_body);
+    let old = with_header(&bytes, &header);
     let back = Bundle::from_bytes(&old, &[decode]).unwrap();
     assert!(back.pipeline.is_none() && back.model.is_none());
     assert_eq!(back.source.settings[0], ("window".into(), "10".into()));
