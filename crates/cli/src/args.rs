@@ -75,35 +75,35 @@ impl DataArgs {
 #[command(next_help_heading = "Preprocessing and windows")]
 pub struct PipelineArgs {
     /// Feature channels by role: a comma list of angles, torques, actions, signal; or `all`
-    #[arg(long, default_value = "angles,torques", value_name = "ROLES")]
+    #[arg(long, default_value_t = PipelineConfig::default().features, value_name = "ROLES")]
     pub features: FeatureSet,
     /// Zero-referencing: subtract each episode's first state (`first`) or not (`none`)
-    #[arg(long, default_value = "first", value_name = "first|none")]
+    #[arg(long, default_value_t = PipelineConfig::default().reference, value_name = "first|none")]
     pub reference: Reference,
     /// Zero-phase Butterworth low-pass: `none`, `auto` (chosen by validation) or a cutoff in Hz
-    #[arg(long, default_value = "none", value_name = "none|auto|HZ")]
+    #[arg(long, default_value_t = PipelineConfig::default().filter, value_name = "none|auto|HZ")]
     pub filter: FilterChoice,
     /// Order of a fixed-cutoff filter
-    #[arg(long, default_value_t = 4, value_name = "N")]
+    #[arg(long, default_value_t = PipelineConfig::default().filter_order, value_name = "N")]
     pub filter_order: usize,
     /// Sample rate of the recordings in Hz
-    #[arg(long, default_value_t = 10.0, value_name = "HZ")]
+    #[arg(long, default_value_t = PipelineConfig::default().rate_hz, value_name = "HZ")]
     pub rate: f64,
     /// Window length w (states per window)
-    #[arg(long, default_value_t = 100, value_name = "W")]
+    #[arg(long, default_value_t = PipelineConfig::default().window, value_name = "W")]
     pub window: usize,
     /// Step between training windows
-    #[arg(long, default_value_t = 1, value_name = "S")]
+    #[arg(long, default_value_t = PipelineConfig::default().stride, value_name = "S")]
     pub stride: usize,
     /// What a classifier sees of a window: the states (`raw`, the paper's), 13 statistics of
     /// each channel and of its first difference (`stats`), or both (`raw+stats`)
-    #[arg(long, default_value = "raw", value_name = "raw|stats|raw+stats")]
+    #[arg(long, default_value_t = PipelineConfig::default().window_features, value_name = "raw|stats|raw+stats")]
     pub window_features: WindowFeatures,
     /// Class weights for imbalanced data
-    #[arg(long, default_value = "none", value_name = "none|balanced")]
+    #[arg(long, default_value_t = PipelineConfig::default().class_weight, value_name = "none|balanced")]
     pub class_weight: ClassWeight,
     /// Seed of every random choice (same seed and data: same model)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = PipelineConfig::default().seed)]
     pub seed: u64,
 }
 

@@ -4,7 +4,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use proprio_experiments::{reproduce, Experiment, Options, Protocol};
+use proprio_experiments::{reproduce, DemoOptions, Experiment, Options, Protocol};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReproduceArgs {
@@ -15,7 +15,7 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub quick: bool,
     /// Only these experiments: table1, confusion, fraction, window, table2, table3, table4,
-    /// realtime, snapshots, real (or their numbers 1-10)
+    /// realtime, snapshots, real, simreal (or their numbers 1-11)
     #[arg(long, value_name = "A,B", value_parser = parse_only)]
     pub only: Option<std::vec::Vec<Experiment>>,
     /// Retrainings per point of the fraction and window-length curves (paper: 20)
@@ -116,16 +116,16 @@ pub struct DemoArgs {
     #[arg(long, default_value = "proprio-demo", value_name = "DIR")]
     pub out: PathBuf,
     /// Seed of the simulation and of the fit
-    #[arg(long, default_value_t = 0, value_name = "S")]
+    #[arg(long, default_value_t = DemoOptions::new("").seed, value_name = "S")]
     pub seed: u64,
     /// Simulated training episodes per object
-    #[arg(long, default_value_t = 50, value_name = "N")]
+    #[arg(long, default_value_t = DemoOptions::new("").train_episodes, value_name = "N")]
     pub train_episodes: usize,
     /// Simulated test episodes per object
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    #[arg(long, default_value_t = DemoOptions::new("").test_episodes, value_name = "N")]
     pub test_episodes: usize,
     /// Window length w
-    #[arg(long, default_value_t = 50, value_name = "W")]
+    #[arg(long, default_value_t = DemoOptions::new("").window, value_name = "W")]
     pub window: usize,
     /// Classifier
     #[arg(long, value_enum, ignore_case = true, default_value = "rf")]
@@ -133,15 +133,7 @@ pub struct DemoArgs {
 }
 
 pub fn demo(args: &DemoArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.train_episodes >= 2 && args.test_episodes >= 1,
-        "--train-episodes must be at least 2 and --test-episodes at least 1"
-    );
-    anyhow::ensure!(
-        (1..=101).contains(&args.window),
-        "--window must lie in 1..=101 (the states of a 100-step episode)"
-    );
-    let mut o = proprio_experiments::DemoOptions::new(&args.out);
+    let mut o = DemoOptions::new(&args.out);
     o.seed = args.seed;
     o.train_episodes = args.train_episodes;
     o.test_episodes = args.test_episodes;

@@ -8,7 +8,8 @@ use proprio_data::io::{read_dataset, write_parquet};
 use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
 use proprio_sim::render::{find_episode, frame_steps, render_episode, EpisodeView};
 use proprio_sim::{
-    select_objects, simulate as run_simulation, ActionPlan, PlanSource, SimConfig, SimOptions,
+    select_objects, simulate as run_simulation, ActionPlan, PlanSource, SimConfig, SimError,
+    SimOptions,
 };
 
 /// Simulate episodes of the two-finger OpenHand Model-O grasping and manipulating objects
@@ -89,11 +90,16 @@ pub fn simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     };
     let objects = select_objects(args.objects.as_deref().unwrap_or("paper"))?;
     let plans = match (&args.actions, args.plans) {
-        (Some(p), _) => PlanSource::Replay(plans_from_csv(p, recorded_action_scale(&cfg))?),
+        (Some(p), _) => PlanSource::Plans {
+            plans: plans_from_csv(p, recorded_action_scale(&cfg))
+                .map_err(|e| SimError::Plan(e.to_string()))?,
+            steps: None,
+        },
         (None, Some(0)) => anyhow::bail!("--plans must be at least 1"),
-        (None, Some(k)) => {
-            PlanSource::Replay(ActionPlan::fixed_set(&cfg, k, args.steps, args.plan_seed))
-        }
+        (None, Some(k)) => PlanSource::Plans {
+            plans: ActionPlan::fixed_set(&cfg.episode.plan_params(), k, args.steps, args.plan_seed),
+            steps: None,
+        },
         (None, None) => PlanSource::Random,
     };
     let opts = SimOptions {

@@ -78,13 +78,13 @@ pub fn convert(
     input: &Path,
     output: &Path,
     data: &DataArgs,
-    bag: &crate::cmd_hand::BagArgs,
+    bag: &crate::cmd_bag::BagArgs,
 ) -> Result<()> {
     if Format::from_path(output) != Some(Format::Parquet) {
         bail!("{}: the output must be a .parquet file", output.display());
     }
-    let ds = if crate::cmd_hand::is_bag(input) {
-        crate::cmd_hand::read_bag(input, bag)?
+    let ds = if crate::cmd_bag::is_bag(input) {
+        crate::cmd_bag::read_bag(input, bag)?
     } else {
         load(input, data)?
     };

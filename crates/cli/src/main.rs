@@ -3,10 +3,14 @@
 //! This binary only parses arguments and calls the library crates; see ARCHITECTURE.md.
 
 mod args;
+mod cmd_bag;
 mod cmd_hand;
+mod cmd_live;
+mod cmd_record;
 mod cmd_replay;
 mod cmd_reproduce;
 mod cmd_sim;
+mod cmd_virtual;
 mod commands;
 mod progress;
 mod zoo;
@@ -48,7 +52,7 @@ enum Command {
         #[command(flatten)]
         data: DataArgs,
         #[command(flatten)]
-        bag: cmd_hand::BagArgs,
+        bag: cmd_bag::BagArgs,
     },
     /// Train a recognizer and save it as one model file
     Train {
@@ -112,11 +116,11 @@ enum Command {
     /// Fit the simulator's parameters to a recording by replaying it (CMA-ES)
     Calibrate(cmd_replay::CalibrateArgs),
     /// Emulate the hand's two servos on a pseudo-terminal, moved by the physics simulator
-    VirtualHand(cmd_hand::VirtualHandArgs),
+    VirtualHand(cmd_virtual::VirtualHandArgs),
     /// Recognize the object in a hand live: grasp, run an action plan, stop when certain
-    Live(cmd_hand::LiveArgs),
+    Live(cmd_live::LiveArgs),
     /// Record labelled episodes on a hand: grasp, plan, release, reset; repeat
-    Record(cmd_hand::RecordArgs),
+    Record(cmd_record::RecordArgs),
     /// Rerun the paper's experiments (tables, figures) and write a report
     Reproduce(cmd_reproduce::ReproduceArgs),
     /// Simulate a small data set, train, evaluate with the vote, recognize step by step
@@ -190,9 +194,9 @@ fn main() -> ExitCode {
         Command::Render(args) => cmd_sim::render(&args),
         Command::Fidelity(args) => cmd_replay::fidelity(&args),
         Command::Calibrate(args) => cmd_replay::calibrate(&args),
-        Command::VirtualHand(args) => cmd_hand::finish(cmd_hand::virtual_hand(&args)),
-        Command::Live(args) => cmd_hand::finish(cmd_hand::live(&args)),
-        Command::Record(args) => cmd_hand::finish(cmd_hand::record(&args)),
+        Command::VirtualHand(args) => cmd_hand::finish(cmd_virtual::virtual_hand(&args)),
+        Command::Live(args) => cmd_hand::finish(cmd_live::live(&args)),
+        Command::Record(args) => cmd_hand::finish(cmd_record::record(&args)),
         Command::Reproduce(args) => cmd_reproduce::run(&args),
         Command::Demo(args) => cmd_reproduce::demo(&args),
         Command::Recognize {

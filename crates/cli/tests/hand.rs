@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use proprio_data::io::read_parquet;
 use proprio_hand::servo::addr;
-use proprio_hand::session::PlanSource;
+use proprio_hand::PlanSource;
 use proprio_hand::{Bus, BusConfig, DxlBus};
 use proprio_models::RandomForest;
 use proprio_recognition::{train, Bundle, PipelineConfig, Source, WindowFeatures};
@@ -50,7 +50,7 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let plan = PlanSource::Random { steps: 60, seed: 3 }.plan(0);
+        let plan = PlanSource::Seeded { steps: 60, seed: 3 }.plan(0).unwrap();
         let plan_path = dir.path().join("plan.csv");
         let mut csv = String::from("action_1,action_2\n");
         for a in &plan.actions {
@@ -62,7 +62,10 @@ fn fixture() -> &'static Fixture {
             episodes: 16,
             steps: 60,
             seed: 7,
-            plans: proprio_sim::PlanSource::Replay(vec![plan]),
+            plans: proprio_sim::PlanSource::Plans {
+                plans: vec![plan],
+                steps: None,
+            },
             ..SimOptions::default()
         };
         // Trained where the virtual hand of the recognition test places its object (centred),

@@ -9,6 +9,8 @@
 //! * [`Windows`]: the paper's length-`w` sequences `S_w` (§II-C), the input of every classifier.
 //! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet) and the native Parquet writer.
 //! * [`openhand`]: the columns of the real OpenHand recordings, and where their shared copy is.
+//! * [`plan`]: action plans (random primitives, plans read from CSV or a dataset) and
+//!   [`plan::PlanSource`], where each episode's plan comes from (simulator and hand alike).
 //!
 //! ```
 //! use proprio_data::{Channel, Dataset, Episode, Role, Windows};
@@ -26,6 +28,7 @@ mod episode;
 mod error;
 pub mod io;
 pub mod openhand;
+pub mod plan;
 mod window;
 
 pub use dataset::Dataset;

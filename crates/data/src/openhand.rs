@@ -27,8 +27,9 @@ pub const TIPS: [&str; 2] = ["tip_force_1", "tip_force_2"];
 /// Time stamp of each step (s).
 pub const TIME: &str = "time_s";
 
-/// The columns of a recognition dataset: episode, label, angles, torques, actions, and the
-/// plan as metadata.
+/// The columns of a recognition dataset: episode, label, angles, torques, actions, the plan
+/// as metadata, and the targets, time, pose and tip forces as truth channels (never features;
+/// a replay on the simulator reads them).
 pub fn columns() -> CsvColumns {
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     CsvColumns {
@@ -38,7 +39,13 @@ pub fn columns() -> CsvColumns {
         torques: s(&TORQUES),
         actions: s(&ACTIONS),
         signals: Vec::new(),
-        truth: Vec::new(),
+        truth: TARGETS
+            .iter()
+            .chain(&[TIME])
+            .chain(&POSE)
+            .chain(&TIPS)
+            .map(|x| x.to_string())
+            .collect(),
         groups: vec![PLAN.into()],
         order: None,
     }

@@ -55,12 +55,26 @@ pub struct DemoSummary {
 
 /// Runs the demo, writing what it does to `log` as it goes.
 pub fn demo(opts: &DemoOptions, log: &mut dyn Write) -> Result<DemoSummary> {
+    anyhow::ensure!(
+        opts.train_episodes >= 2 && opts.test_episodes >= 1,
+        "the demo needs train_episodes ≥ 2 and test_episodes ≥ 1 per object (got {} and {})",
+        opts.train_episodes,
+        opts.test_episodes
+    );
+    anyhow::ensure!(
+        (1..=101).contains(&opts.window),
+        "window = {}: it must lie in 1..=101 (the states of a 100-step episode)",
+        opts.window
+    );
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
     let cfg = SimConfig::default();
     let objects = proprio_sim::paper_objects();
     // One pre-defined action plan for every episode, as the paper (§IV-A).
-    let plans = PlanSource::Replay(ActionPlan::fixed_set(&cfg, 1, 100, opts.seed));
+    let plans = PlanSource::Plans {
+        plans: ActionPlan::fixed_set(&cfg.episode.plan_params(), 1, 100, opts.seed),
+        steps: None,
+    };
     let mut sim = |name: &str, episodes: usize, seed: u64| -> Result<proprio_data::Dataset> {
         let t0 = std::time::Instant::now();
         let o = SimOptions {

@@ -7,7 +7,7 @@
 //! * [`protocol`]: sizes — the paper's, or a quick run.
 //! * [`run`]: datasets, units of work (one fit and its scores), the resumable cache.
 //! * [`score`]: single-inference and majority-vote success from window distributions.
-//! * [`experiments`]: the registry of the ten experiments, one module each (units, tables,
+//! * [`experiments`]: the registry of the experiments (the paper's ten and the simulation against the real hand), one module each (units, tables,
 //!   figures, records).
 //! * [`paper`]: the paper's published numbers, printed beside ours.
 //! * [`report`]: `report.md`, `results.json`, `results.csv`.
@@ -72,7 +72,7 @@ pub fn reproduce(opts: Options, experiments: &[Experiment]) -> Result<Summary> {
     // Every unit once, in the order of first need; the bar counts them all.
     let mut all: Vec<Unit> = Vec::new();
     for e in &list {
-        if *e == Experiment::Real && runner.opts.openhand.is_none() {
+        if e.needs_real() && runner.opts.openhand.is_none() {
             continue;
         }
         for u in e.units(&p) {
@@ -86,7 +86,7 @@ pub fn reproduce(opts: Options, experiments: &[Experiment]) -> Result<Summary> {
     let mut reports = Vec::new();
     for e in &list {
         let t0 = Instant::now();
-        if !(*e == Experiment::Real && data.real.is_none()) {
+        if !(e.needs_real() && data.real.is_none()) {
             runner.run_units(e.id(), &e.units(&p))?;
         }
         let mut rep = e.summarize(&runner, &figures)?;

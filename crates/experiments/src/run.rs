@@ -86,6 +86,14 @@ pub enum Split {
     Sim { fraction_pct: u32, part: usize },
     /// The real recordings: trained on all plans but the fold's, tested on the fold's.
     Real { fold: usize },
+    /// The real recordings replayed on the simulator ([`Replayed`]), cross-validated by plan
+    /// as `Real`.
+    Replay { fold: usize },
+    /// The real episodes that were replayed, cut to their replay's length, cross-validated by
+    /// plan as `Real`: the real side of the comparison with `Replay`.
+    RealReplayed { fold: usize },
+    /// Trained on every replay, tested on the real episodes that were replayed.
+    SimToReal,
 }
 
 /// One fit and what it is scored on.
@@ -119,6 +127,9 @@ impl Unit {
         let split = match self.split {
             Split::Sim { fraction_pct, part } => format!("sim-f{fraction_pct}-p{part}"),
             Split::Real { fold } => format!("real-fold{fold}"),
+            Split::Replay { fold } => format!("replay-fold{fold}"),
+            Split::RealReplayed { fold } => format!("realcut-fold{fold}"),
+            Split::SimToReal => "sim2real".into(),
         };
         format!(
             "{}_{}_w{}_{}_r{}",
@@ -164,12 +175,25 @@ pub struct Data {
     pub simulated_seconds: f64,
 }
 
+/// The real recordings replayed on the simulated hand (its default configuration), each from
+/// its own recorded start with its recorded targets (`proprio_sim::replay`), and the same real
+/// episodes cut to their replay's length, so that both sides have the same episodes and steps.
+pub struct Replayed {
+    pub replay: Dataset,
+    pub real: Dataset,
+    /// Recorded episodes left out because no simulated grasp held.
+    pub no_grasp: usize,
+    /// Replays that dropped the object before their recording ended.
+    pub drops: usize,
+}
+
 /// A run in progress: options, cache and progress.
 pub struct Runner {
     pub opts: Options,
     pub cache: PathBuf,
     pub bar: ProgressBar,
     data: OnceLock<Data>,
+    replayed: OnceLock<Replayed>,
     started: Instant,
 }
 
@@ -190,11 +214,17 @@ impl Runner {
         opts.protocol.validate()?;
         // Everything a cached result depends on names its folder: a rerun with other sizes or
         // another seed never reads stale results.
+        // The real recordings by path and size, so another file gets its own cache.
+        let openhand = opts.openhand.as_ref().map(|p| {
+            let len = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+            (p.display().to_string(), len)
+        });
         let tag = hash_of(&(
             &opts.protocol,
             opts.seed,
             env!("CARGO_PKG_VERSION"),
             CACHE_GENERATION,
+            openhand,
         ));
         let cache = opts
             .out
@@ -221,6 +251,7 @@ impl Runner {
             cache,
             bar,
             data: OnceLock::new(),
+            replayed: OnceLock::new(),
             started: Instant::now(),
         })
     }
@@ -237,6 +268,70 @@ impl Runner {
         }
         let d = self.load_data()?;
         Ok(self.data.get_or_init(|| d))
+    }
+
+    /// The replays of the real recordings (`None` without them), replayed on first use or
+    /// read from the cache.
+    pub fn replayed(&self) -> Result<Option<&Replayed>> {
+        if let Some(r) = self.replayed.get() {
+            return Ok(Some(r));
+        }
+        let Some(real) = &self.data()?.real else {
+            return Ok(None);
+        };
+        let path = self.cache.join("data").join("replay.parquet");
+        let (replay, no_grasp) = if path.exists() {
+            let replay = read_dataset(&path, &ReadOptions::default())
+                .with_context(|| format!("reading the cached replay {}", path.display()))?;
+            let n = real.len() - replay.len();
+            (replay, n)
+        } else {
+            self.bar
+                .set_message("replaying the real recordings on the simulator");
+            let (replay, summary) = proprio_sim::replay::replay(
+                &proprio_sim::SimConfig::default(),
+                real,
+                &proprio_sim::replay::ReplayColumns::openhand(),
+                &proprio_sim::openhand_objects(),
+                &proprio_sim::replay::ReplayOptions {
+                    steps: self.opts.protocol.steps,
+                    seed: self.opts.seed,
+                    noise: true,
+                },
+                &|| {},
+            )?;
+            write_parquet(&replay, &path)?;
+            (replay, summary.no_grasp.len())
+        };
+        let drops = replay
+            .episodes
+            .iter()
+            .filter(|e| e.get("end_reason") == Some("drop"))
+            .count();
+        // The real side: the replayed episodes, cut to the replay's length.
+        let by_id: std::collections::HashMap<&str, usize> = real
+            .episodes
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.id.as_str(), i))
+            .collect();
+        let mut cut = Vec::with_capacity(replay.len());
+        for e in &replay.episodes {
+            let r = &real.episodes[*by_id
+                .get(e.id.as_str())
+                .with_context(|| format!("replayed episode `{}` is not recorded", e.id))?];
+            let mut r = r.clone();
+            r.values.truncate(e.len() * r.n_channels);
+            cut.push(r);
+        }
+        let real_cut = Dataset::with_classes(real.channels.clone(), real.classes.clone(), cut)?;
+        let out = Replayed {
+            replay,
+            real: real_cut,
+            no_grasp,
+            drops,
+        };
+        Ok(Some(self.replayed.get_or_init(|| out)))
     }
 
     fn load_data(&self) -> Result<Data> {
@@ -264,9 +359,15 @@ impl Runner {
             // The plans depend on the run's seed only: the test sets replay the training
             // set's plans, as on the real rig.
             let plans = match p.plans {
-                Some(k) => proprio_sim::PlanSource::Replay(proprio_sim::ActionPlan::fixed_set(
-                    &cfg, k, p.steps, s0,
-                )),
+                Some(k) => proprio_sim::PlanSource::Plans {
+                    plans: proprio_sim::ActionPlan::fixed_set(
+                        &cfg.episode.plan_params(),
+                        k,
+                        p.steps,
+                        s0,
+                    ),
+                    steps: None,
+                },
                 None => proprio_sim::PlanSource::Random,
             };
             let opts = proprio_sim::SimOptions {
@@ -355,15 +456,31 @@ impl Runner {
                 let stride = p.train_stride(p.steps + 1, u.window);
                 (data.train.subset(&idx), None, stride, ClassWeight::None)
             }
-            Split::Real { fold } => {
-                let Some(real) = &data.real else {
+            Split::Real { fold } | Split::Replay { fold } | Split::RealReplayed { fold } => {
+                let ds = match u.split {
+                    Split::Real { .. } => data.real.as_ref(),
+                    Split::Replay { .. } => self.replayed()?.map(|r| &r.replay),
+                    _ => self.replayed()?.map(|r| &r.real),
+                };
+                let Some(ds) = ds else {
                     bail!("the real recordings were not given");
                 };
-                let (train_idx, test_idx) = real_fold(real, p.real_folds, fold)?;
+                let (train_idx, test_idx) = real_fold(ds, p.real_folds, fold)?;
                 // The real classes are imbalanced (cyl30 is half the episodes).
                 (
-                    real.subset(&train_idx),
-                    Some(real.subset(&test_idx)),
+                    ds.subset(&train_idx),
+                    Some(ds.subset(&test_idx)),
+                    p.real_stride,
+                    ClassWeight::Balanced,
+                )
+            }
+            Split::SimToReal => {
+                let Some(r) = self.replayed()? else {
+                    bail!("the real recordings were not given");
+                };
+                (
+                    r.replay.clone(),
+                    Some(r.real.clone()),
                     p.real_stride,
                     ClassWeight::Balanced,
                 )

@@ -66,7 +66,7 @@ fn every_experiment_reports_resumes_and_repeats() {
     let real = real_subset(dir.path());
     let a = dir.path().join("a");
     let s = reproduce(opts(&a, real.clone()), &Experiment::ALL).unwrap();
-    assert_eq!(s.experiments.len(), 10);
+    assert_eq!(s.experiments.len(), Experiment::ALL.len());
     let md = std::fs::read_to_string(a.join("report.md")).unwrap();
     for e in Experiment::ALL {
         assert!(
@@ -86,7 +86,7 @@ fn every_experiment_reports_resumes_and_repeats() {
             assert_eq!(&bytes[..4], b"\x89PNG", "{}", f.file);
             figures += 1;
         }
-        if e.id != "real" || real.is_some() {
+        if !matches!(e.id.as_str(), "real" | "simreal") || real.is_some() {
             assert!(
                 !e.tables.is_empty() && !e.records.is_empty(),
                 "{} is empty",
@@ -100,6 +100,20 @@ fn every_experiment_reports_resumes_and_repeats() {
         }
     }
     assert!(figures >= 8, "{figures} figures");
+    if real.is_some() {
+        // The simulation against the real hand: both sides and sim-to-real, as rates.
+        let sr = s.experiments.iter().find(|e| e.id == "simreal").unwrap();
+        for d in ["openhand-replayed", "replay", "sim-to-real"] {
+            assert!(
+                sr.records
+                    .iter()
+                    .any(|r| r.dataset == d && r.metric == "vote_balanced"),
+                "{d}: {:?}",
+                sr.records
+            );
+        }
+        assert!(sr.notes[0].contains("recorded episodes replayed"), "{}", sr.notes[0]);
+    }
     // Success rates are rates.
     for e in &s.experiments {
         for r in &e.records {

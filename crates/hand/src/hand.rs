@@ -1,8 +1,8 @@
 //! The hand: the [`Hand`] trait (read the state in SI units, command the actuators, stop), and
 //! [`ServoHand`], its implementation on Dynamixel servos over any [`Bus`].
 //!
-//! `live` and `record` (to come) take a `&mut dyn Hand`, so that the real hand, a hand on the
-//! [virtual servos](crate::virtual_servo), or a simulator-driven virtual hand all plug in.
+//! `live` and `record` take any [`Hand`], so that the real hand, a hand on the
+//! virtual servos and the simulator-driven virtual hand of `proprio-virtual` all plug in.
 
 use proprio_data::{Channel, Role};
 

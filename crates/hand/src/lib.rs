@@ -1,5 +1,6 @@
-//! The hand side of proprio: talking to a Yale OpenHand's Dynamixel servos, testing that
-//! without hardware, and reading ROS 2 recordings.
+//! The hand side of proprio: talking to a Yale OpenHand's Dynamixel servos, running the paper's
+//! sessions on it, and reading ROS 2 recordings. No simulator here: the virtual servos and the
+//! simulator-driven virtual hand that test all this without hardware are `proprio-virtual`'s.
 //!
 //! * [`servo`]: control table addresses (X series / MX(2.0), Protocol 2.0), servo models and
 //!   the conversion of counts to radians and of current to N·m.
@@ -9,14 +10,12 @@
 //!   [`ServoHand`] on any [`Bus`]: a servo lost or a hardware error (overload) stops the hand,
 //!   torque off, with a clear [`HandError`].
 //! * [`protocol`]: Protocol 2.0 packets (CRC-16, byte stuffing, parsing), written from the
-//!   e-manual, independently of `dynamixel2`.
-//! * [`virtual_servo`]: servos answering on a pseudo-terminal, with fault injection (corrupt
-//!   CRC, dropped replies, missing servo, hardware error bits), for end-to-end tests.
-//! * [`virtual_hand`]: the same responder with the physics simulator (`proprio-sim`) moving
-//!   the servos in real time and an object between the fingers, re-placed after every drop.
+//!   e-manual, independently of `dynamixel2`; `proprio-virtual` answers with it as the servos'
+//!   device side.
 //! * [`session`]: grasp to a load threshold, a fixed-rate action plan loop with safety limits
 //!   and timing statistics, release; [`live`]: that loop feeding a streaming recognizer;
-//!   [`record`]: the collection loop appending episodes to a Parquet dataset.
+//!   [`record`]: the collection loop appending episodes to a Parquet dataset. Their action
+//!   plans ([`ActionPlan`], [`PlanSource`]) are [`proprio_data::plan`]'s.
 //! * [`rosbag`]: ROS 2 MCAP bags (`sensor_msgs/JointState`, the OpenHand node's
 //!   `/gripper/pos` and `/gripper/load`) into a [`proprio_data::Dataset`].
 //!
@@ -41,17 +40,13 @@ pub mod record;
 pub mod rosbag;
 pub mod servo;
 pub mod session;
-pub mod virtual_hand;
-pub mod virtual_servo;
 
 pub use bus::{Bus, BusConfig, DxlBus, PingInfo, Reply};
 pub use error::HandError;
 pub use hand::{Hand, HandConfig, HandState, ServoHand};
 pub use live::{run_live, LiveOptions, LiveReport, LiveStep};
+pub use proprio_data::plan::{ActionPlan, PlanSource};
 pub use record::{record, RecordEvent, RecordOptions, RecordReport};
 pub use rosbag::{read_bag, BagError, BagOptions};
 pub use servo::{HardwareErrors, OperatingMode, ServoModel};
-pub use session::{
-    EndReason, GraspConfig, LoopConfig, PlanSource, Safety, SessionError, TimingReport,
-};
-pub use virtual_hand::{FaultPlan, VirtualHand, VirtualHandConfig};
+pub use session::{EndReason, GraspConfig, LoopConfig, Safety, SessionError, TimingReport};

@@ -12,9 +12,9 @@
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use proprio_data::plan::ActionPlan;
 use proprio_data::{Channel, Episode};
 use proprio_recognition::{Recognizer, StepOutput};
-use proprio_sim::ActionPlan;
 
 use crate::hand::{Hand, HandState};
 use crate::session::{

@@ -1,5 +1,5 @@
 //! Dynamixel Protocol 2.0 packets, written from the ROBOTIS e-manual independently of the
-//! `dynamixel2` client crate, so that the [virtual servos](crate::virtual_servo) check the client
+//! `dynamixel2` client crate, so that the virtual servos of `proprio-virtual` check the client
 //! rather than share its code.
 //!
 //! A packet is `FF FF FD 00 | ID | LEN_L LEN_H | INST | (ERR) | PARAMS... | CRC_L CRC_H`, where

@@ -13,12 +13,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use proprio_data::io::{read_parquet, write_parquet, CsvColumns};
+use proprio_data::plan::PlanSource;
 use proprio_data::{Dataset, Episode};
 
 use crate::hand::Hand;
 use crate::session::{
     close_to_load, release, run_plan, session_channels, EndReason, Flow, GraspConfig, LoopConfig,
-    PlanSource, SessionError, TimingReport,
+    SessionError, TimingReport,
 };
 
 /// How to record.
@@ -26,6 +27,8 @@ use crate::session::{
 pub struct RecordOptions {
     pub label: String,
     pub episodes: usize,
+    /// Episode `k` runs `plans.plan(k)`: [`PlanSource::Seeded`] or [`PlanSource::Plans`]
+    /// ([`PlanSource::Random`] has no generator here and is refused).
     pub plans: PlanSource,
     pub grasp: GraspConfig,
     pub control: LoopConfig,
@@ -140,6 +143,11 @@ pub fn record<H: Hand + ?Sized>(
     if opts.label.trim().is_empty() {
         return Err(SessionError::Invalid("the object label is empty".into()));
     }
+    if opts.episodes > 0 && opts.plans.plan(0).is_none() {
+        return Err(SessionError::Invalid(
+            "no action plan: give plans, or seeded random plans (PlanSource::Seeded)".into(),
+        ));
+    }
     let channels = session_channels(hand.joint_names());
     let mut ds = open_dataset(&opts.out, &channels)?;
     check_writable(&opts.out)?;
@@ -194,7 +202,10 @@ pub fn record<H: Hand + ?Sized>(
                 }
             }
         };
-        let plan = opts.plans.plan(index);
+        let plan = opts
+            .plans
+            .plan(index)
+            .expect("checked before the first episode");
         let run = run_plan(
             hand,
             &grasp,

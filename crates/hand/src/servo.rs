@@ -125,6 +125,18 @@ impl ServoModel {
         Self::KNOWN.into_iter().find(|m| m.model_number == n)
     }
 
+    /// The model of a short name, case-insensitive: `xm430-w350` (or `xm430`), `xm430-w210`,
+    /// `mx64` (`mx-64`), `mx106` (`mx-106`).
+    pub fn from_name(name: &str) -> Option<ServoModel> {
+        Some(match name.to_ascii_lowercase().as_str() {
+            "xm430-w350" | "xm430" => ServoModel::XM430_W350,
+            "xm430-w210" => ServoModel::XM430_W210,
+            "mx64" | "mx-64" => ServoModel::MX64_2,
+            "mx106" | "mx-106" => ServoModel::MX106_2,
+            _ => return None,
+        })
+    }
+
     /// Present current (raw, signed) to amperes.
     pub fn current_amps(&self, raw: i16) -> f64 {
         raw as f64 * self.amps_per_unit
@@ -248,6 +260,9 @@ mod tests {
             Some(ServoModel::XM430_W350)
         );
         assert_eq!(ServoModel::from_model_number(1), None);
+        assert_eq!(ServoModel::from_name("XM430"), Some(ServoModel::XM430_W350));
+        assert_eq!(ServoModel::from_name("mx-106"), Some(ServoModel::MX106_2));
+        assert_eq!(ServoModel::from_name("ax12"), None);
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! What `live` and `record` share: closing the hand to a load threshold, running an action plan
 //! at a fixed rate with safety checks and timing statistics, and opening the hand again. All of
 //! it is generic over [`Hand`], so it runs the same on the real hand, on the
-//! [virtual hand](crate::virtual_hand), or on a test double.
+//! virtual hand of `proprio-virtual`, or on a test double. Action plans and where they come
+//! from are [`proprio_data::plan`]'s.
 //!
 //! Safety, in every loop here: a stop flag (set by Ctrl-C) is polled at least every 10 ms; an
 //! actuator whose torque is above [`Safety::load_limit`] is not pulled further (closing actions
@@ -12,10 +13,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use proprio_data::{Channel, Role};
-use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
-use proprio_sim::{ActionPlan, SimConfig};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use crate::hand::{Hand, HandState};
 use crate::HandError;
@@ -601,104 +598,6 @@ pub fn run_plan<H: Hand + ?Sized>(
     out
 }
 
-/// Where actions come from.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PlanSource {
-    /// The paper's random primitives (each actuator −1°, 0 or +1° per step, held 3–12 steps),
-    /// from the simulator's generator and its `[episode]` parameters; episode k uses seed + k.
-    Random { steps: usize, seed: u64 },
-    /// Plans read from a CSV file (`action_1`, `action_2` in rad per step, optional `episode`
-    /// column; an OpenHand recording's actions are converted to radians); episode k uses plan
-    /// k mod count, cut to `steps` if given.
-    File {
-        plans: Vec<ActionPlan>,
-        steps: Option<usize>,
-    },
-}
-
-impl PlanSource {
-    /// Reads plans from a CSV file, or from a Parquet dataset (`.parquet`: the actions of each
-    /// episode, e.g. of `proprio simulate --plans K` or `proprio record`, one plan per distinct
-    /// `plan` metadata value, else per episode).
-    pub fn from_csv(path: &std::path::Path, steps: Option<usize>) -> Result<Self, SessionError> {
-        if path.extension().and_then(|e| e.to_str()) == Some("parquet") {
-            return Ok(PlanSource::File {
-                plans: plans_from_dataset(path)?,
-                steps,
-            });
-        }
-        let cfg = SimConfig::default();
-        let plans = plans_from_csv(path, recorded_action_scale(&cfg))
-            .map_err(|e| SessionError::Invalid(e.to_string()))?;
-        Ok(PlanSource::File { plans, steps })
-    }
-
-    /// The plan of episode `k`.
-    pub fn plan(&self, k: usize) -> ActionPlan {
-        match self {
-            PlanSource::Random { steps, seed } => {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
-                let mut p = ActionPlan::random(&SimConfig::default(), *steps, &mut rng);
-                p.name = format!("random{}", seed.wrapping_add(k as u64));
-                p
-            }
-            PlanSource::File { plans, steps } => {
-                let p = &plans[k % plans.len()];
-                ActionPlan {
-                    name: p.name.clone(),
-                    actions: p
-                        .actions
-                        .iter()
-                        .take(steps.unwrap_or(usize::MAX))
-                        .copied()
-                        .collect(),
-                }
-            }
-        }
-    }
-}
-
-/// The action plans of a dataset's episodes: the action channels of every state but the last
-/// (which carries no action), in rad per step.
-fn plans_from_dataset(path: &std::path::Path) -> Result<Vec<ActionPlan>, SessionError> {
-    let ds = proprio_data::io::read_parquet(path, &Default::default())?;
-    let cols: Vec<usize> = ds
-        .channels
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.role == Role::Action)
-        .map(|(i, _)| i)
-        .collect();
-    if cols.len() != 2 {
-        return Err(SessionError::Invalid(format!(
-            "{}: a plan needs two action channels; the dataset has {}",
-            path.display(),
-            cols.len()
-        )));
-    }
-    let mut plans: Vec<ActionPlan> = Vec::new();
-    for ep in &ds.episodes {
-        let name = ep.get("plan").unwrap_or(&ep.id).to_string();
-        if ep.len() < 2 || plans.iter().any(|p| p.name == name) {
-            continue;
-        }
-        let actions = (0..ep.len() - 1)
-            .map(|t| {
-                let s = ep.state(t);
-                [s[cols[0]], s[cols[1]]]
-            })
-            .collect();
-        plans.push(ActionPlan { name, actions });
-    }
-    if plans.is_empty() {
-        return Err(SessionError::Invalid(format!(
-            "{}: no episode of two states or more to take a plan from",
-            path.display()
-        )));
-    }
-    Ok(plans)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -724,41 +623,5 @@ mod tests {
         let signal = vec![Channel::new("x", Role::Signal)];
         let e = map_channels(&signal, &s).unwrap_err().to_string();
         assert!(e.contains("`x`") && e.contains("motor1.angle"), "{e}");
-    }
-
-    #[test]
-    fn random_plans_are_seeded_per_episode() {
-        let p = PlanSource::Random { steps: 30, seed: 4 };
-        assert_eq!(p.plan(0), p.plan(0));
-        assert_ne!(p.plan(0).actions, p.plan(1).actions);
-        assert_eq!(p.plan(2).actions.len(), 30);
-    }
-
-    #[test]
-    fn plans_come_from_a_datasets_actions() {
-        use proprio_data::{Dataset, Episode};
-        let channels = session_channels(&["j1".to_string(), "j2".to_string()]);
-        // Two episodes of plan `a` (one plan), one of plan `b`; rows: angles, torques, actions.
-        let row = |a: f64, b: f64| vec![0.1, 0.2, 0.3, 0.4, a, b];
-        let ep = |id: &str, plan: &str, k: f64| {
-            let rows = [row(k, -k), row(2.0 * k, 0.0), row(0.0, 0.0)].concat();
-            Episode::new(id, "x", 6, rows).with_meta("plan", plan)
-        };
-        let ds = Dataset::new(
-            channels,
-            vec![ep("e0", "a", 0.01), ep("e1", "a", 0.5), ep("e2", "b", 0.02)],
-        )
-        .unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("d.parquet");
-        proprio_data::io::write_parquet(&ds, &path).unwrap();
-        let src = PlanSource::from_csv(&path, None).unwrap();
-        let a = src.plan(0);
-        assert_eq!(a.name, "a");
-        assert_eq!(a.actions, vec![[0.01, -0.01], [0.02, 0.0]]);
-        assert_eq!(src.plan(1).name, "b");
-        assert_eq!(src.plan(2), a);
-        let cut = PlanSource::from_csv(&path, Some(1)).unwrap();
-        assert_eq!(cut.plan(1).actions, vec![[0.02, -0.02]]);
     }
 }

@@ -49,7 +49,7 @@ fn main() {
             gw += t0.elapsed().as_secs_f64();
             gs += sim_t;
             let Some(mut h) = hand else { continue };
-            let plan = ActionPlan::random(&cfg, 100, &mut rng);
+            let plan = ActionPlan::random(&cfg.episode.plan_params(), 100, &mut rng);
             let opts = EpisodeOptions {
                 plan,
                 session: Session::ideal(),

@@ -16,7 +16,7 @@ fn main() {
     let object = select_objects(&name).expect("object").remove(0);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let opts = EpisodeOptions {
-        plan: ActionPlan::random(&cfg, 100, &mut rng),
+        plan: ActionPlan::random(&cfg.episode.plan_params(), 100, &mut rng),
         session: Session::ideal(),
         noise: true,
     };

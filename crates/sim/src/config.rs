@@ -132,6 +132,18 @@ pub struct EpisodeSection {
     pub max_excursion: f64,
 }
 
+impl EpisodeSection {
+    /// The parameters of random action plans.
+    pub fn plan_params(&self) -> crate::plan::PlanParams {
+        crate::plan::PlanParams {
+            action_step: self.action_step,
+            max_excursion: self.max_excursion,
+            primitive_min_steps: self.primitive_min_steps,
+            primitive_max_steps: self.primitive_max_steps,
+        }
+    }
+}
+
 /// How a recorded episode is replayed (`proprio simulate --replay`): the camera-to-palm
 /// transform of the recorded object pose and the units of the recorded tip forces.
 ///

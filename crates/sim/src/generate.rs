@@ -50,7 +50,7 @@ pub const TRUTH_CHANNELS: [&str; 9] = [
 pub struct SimOptions {
     /// Episodes per object.
     pub episodes: usize,
-    /// Actions per episode (random plans; replayed plans keep their own length, cut to `steps`).
+    /// Actions per episode (random plans; given plans keep their own length, cut to `steps`).
     pub steps: usize,
     pub seed: u64,
     /// Recording sessions K (≥ 1): episode k of an object is in session k mod K.
@@ -123,11 +123,10 @@ pub fn simulate(
     if opts.sessions == 0 {
         return Err(SimError::Config("sessions must be ≥ 1".into()));
     }
-    if let PlanSource::Replay(p) = &opts.plans {
-        if p.is_empty() {
-            return Err(SimError::Plan("no plans to replay".into()));
-        }
+    if !matches!(opts.plans, PlanSource::Random) && opts.plans.plan(0).is_none() {
+        return Err(SimError::Plan("no plans to replay".into()));
     }
+    let params = cfg.episode.plan_params();
     let shapes: Vec<_> = objects.iter().map(object_shape).collect();
     let sessions: Vec<Session> = (0..opts.sessions)
         .map(|s| Session::draw(cfg, opts.seed, s))
@@ -149,18 +148,16 @@ pub fn simulate(
             let mut failed = 0;
             loop {
                 let seed = mix(base ^ ((reruns as u64) << 48));
-                let plan = match &opts.plans {
-                    PlanSource::Random => {
+                let plan = match opts.plans.plan(job.k) {
+                    // Random plans come from the episode's own stream (re-runs draw anew).
+                    None => {
                         let mut rng = ChaCha8Rng::seed_from_u64(mix(seed ^ 0x9A4));
-                        ActionPlan::random(cfg, opts.steps, &mut rng)
+                        ActionPlan::random(&params, opts.steps, &mut rng)
                     }
-                    PlanSource::Replay(plans) => {
-                        let p = &plans[job.k % plans.len()];
-                        ActionPlan {
-                            name: p.name.clone(),
-                            actions: p.actions.iter().take(opts.steps).copied().collect(),
-                        }
-                    }
+                    Some(p) => ActionPlan {
+                        actions: p.actions.into_iter().take(opts.steps).collect(),
+                        ..p
+                    },
                 };
                 let eo = EpisodeOptions {
                     plan,

@@ -9,7 +9,8 @@
 //! * [`actuator`]: XM430 position-mode dynamics and register conversions.
 //! * [`hand`]: the fingers, springs, tendons and the rapier world.
 //! * [`objects`]: object outlines and catalogues (paper, generalization, OpenHand, JSON).
-//! * [`plan`]: action plans (random primitives, replay from a file).
+//! * [`plan`]: action plans, re-exported from [`proprio_data::plan`], and the conversion of a
+//!   recording's actions to radians.
 //! * [`episode`]: grasp, manipulate, detect drops, record one episode.
 //! * [`generate`]: many episodes in parallel into a [`proprio_data::Dataset`].
 //! * [`replay`]: recorded episodes run again on the simulated hand, in the recording's units.
@@ -38,7 +39,7 @@ pub use objects::{
     generalization_objects, objects_from_json, openhand_objects, paper_objects, select_objects,
     ObjectSpec,
 };
-pub use plan::{ActionPlan, PlanSource};
+pub use plan::{ActionPlan, PlanParams, PlanSource};
 
 /// Errors of the simulator.
 #[derive(Debug, thiserror::Error)]

@@ -1,4 +1,4 @@
-//! The ten experiments of §IV, one module each. Every module lists the units it needs
+//! The ten experiments of §IV and the simulation against the real hand, one module each. Every module lists the units it needs
 //! (`units`; units shared between experiments run once) and turns their cached scores into
 //! tables, figures and records (`summarize`). [`REGISTRY`] is the one list of them.
 //!
@@ -12,6 +12,7 @@
 //! | 8 | real-time curves of the vote | [`realtime`] |
 //! | 9 | snapshots of certainty over one episode | [`snapshots`] |
 //! | 10 | the real hand, cross-validated by plan | [`real`] |
+//! | 11 | the simulation against the real hand: replays and sim-to-real | [`simreal`] |
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -29,6 +30,7 @@ pub mod curves;
 pub mod majority;
 pub mod real;
 pub mod realtime;
+pub mod simreal;
 pub mod snapshots;
 pub mod table1;
 pub mod table4;
@@ -46,6 +48,7 @@ pub enum Experiment {
     Realtime,
     Snapshots,
     Real,
+    SimReal,
 }
 
 /// Majority vote of Tables II and III: windows of `w = 75` over 25 inferences.
@@ -61,16 +64,19 @@ pub struct Spec {
     pub title: &'static str,
     pub units: fn(&Protocol) -> Vec<Unit>,
     pub summarize: Summarize,
+    /// Runs on the real recordings only (skipped without them).
+    pub needs_real: bool,
 }
 
 /// Every experiment, in the order of [`Experiment::ALL`].
-pub const REGISTRY: [Spec; 10] = [
+pub const REGISTRY: [Spec; 11] = [
     Spec {
         experiment: Experiment::Table1,
         id: "table1",
         title: "Table I: feature combinations × models (single inference, w = 100)",
         units: table1::units,
         summarize: table1::summarize,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Confusion,
@@ -78,6 +84,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Confusion matrix of the TCN over the eight objects",
         units: confusion::units,
         summarize: confusion::summarize,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Fraction,
@@ -85,6 +92,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Success rate against the fraction of training data",
         units: curves::fraction_units,
         summarize: curves::fraction,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Window,
@@ -92,6 +100,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Success rate against the window length w",
         units: curves::window_units,
         summarize: curves::window,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Table2,
@@ -99,6 +108,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Table II: single inference and majority vote",
         units: majority::units,
         summarize: majority::table2,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Table3,
@@ -106,6 +116,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Table III: generalization to new objects by shape category",
         units: majority::units,
         summarize: majority::table3,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Table4,
@@ -113,6 +124,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Table IV: size ranges of successful generalization",
         units: table4::units,
         summarize: table4::summarize,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Realtime,
@@ -120,6 +132,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Real-time recognition: success rate as the vote accumulates",
         units: realtime::units,
         summarize: realtime::summarize,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Snapshots,
@@ -127,6 +140,7 @@ pub const REGISTRY: [Spec; 10] = [
         title: "Snapshots: certainty over one episode",
         units: snapshots::units,
         summarize: snapshots::summarize,
+        needs_real: false,
     },
     Spec {
         experiment: Experiment::Real,
@@ -134,11 +148,20 @@ pub const REGISTRY: [Spec; 10] = [
         title: "The real hand: OpenHand recordings, cross-validated by plan",
         units: real::units,
         summarize: real::summarize,
+        needs_real: true,
+    },
+    Spec {
+        experiment: Experiment::SimReal,
+        id: "simreal",
+        title: "The simulation against the real hand: the same forest on replays and recordings, and sim-to-real",
+        units: simreal::units,
+        summarize: simreal::summarize,
+        needs_real: true,
     },
 ];
 
 impl Experiment {
-    pub const ALL: [Experiment; 10] = [
+    pub const ALL: [Experiment; 11] = [
         Experiment::Table1,
         Experiment::Confusion,
         Experiment::Fraction,
@@ -149,6 +172,7 @@ impl Experiment {
         Experiment::Realtime,
         Experiment::Snapshots,
         Experiment::Real,
+        Experiment::SimReal,
     ];
 
     fn spec(self) -> &'static Spec {
@@ -180,12 +204,18 @@ impl Experiment {
                     .copied()
                     .ok_or_else(|| {
                         format!(
-                            "unknown experiment `{x}`: expected one of {} (or 1-10)",
-                            Experiment::ALL.map(|e| e.id()).join(", ")
+                            "unknown experiment `{x}`: expected one of {} (or 1-{})",
+                            Experiment::ALL.map(|e| e.id()).join(", "),
+                            Experiment::ALL.len()
                         )
                     })
             })
             .collect()
+    }
+
+    /// Whether it runs on the real recordings only.
+    pub fn needs_real(self) -> bool {
+        self.spec().needs_real
     }
 
     /// The units this experiment needs.

@@ -4,7 +4,7 @@
 //! The bus side is the responder of [`crate::virtual_servo`]: it answers Protocol 2.0 from the
 //! servos' control tables (ping, read, write, sync and fast sync read, bulk read and write,
 //! reg write and action, reboot; status packets with the alert bit; CRC; byte stuffing; status
-//! return level), so that any client (proprio's [`crate::DxlBus`], ROBOTIS's Dynamixel SDK)
+//! return level), so that any client (proprio's [`proprio_hand::DxlBus`], ROBOTIS's Dynamixel SDK)
 //! talks to it as to real servos. A second thread plays the servos' firmware and the world:
 //!
 //! * **Time**: the simulation is advanced by **wall-clock time** (1 ms physics steps, caught up
@@ -50,8 +50,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::SharedShape;
 
-use crate::servo::{addr, HardwareErrors, ServoModel, CENTRE_COUNT};
 use crate::virtual_servo::{State, VirtualServos};
+use proprio_hand::servo::{addr, HardwareErrors, ServoModel, CENTRE_COUNT};
 
 /// How long a servo may sit at its current limit before it reports overload (s).
 pub const OVERLOAD_AFTER_S: f64 = 2.0;

@@ -1,9 +1,9 @@
 //! Virtual servos: the *device* side of Protocol 2.0, in process, on a pseudo-terminal, so that
-//! the real client ([`crate::DxlBus`], [`crate::ServoHand`]) is tested end to end over a serial
+//! the real client ([`proprio_hand::DxlBus`], [`proprio_hand::ServoHand`]) is tested end to end over a serial
 //! port without hardware.
 //!
 //! A responder thread reads instruction packets from the pty's master side, checks their CRC
-//! ([`crate::protocol`], written from the e-manual independently of `dynamixel2`), keeps a
+//! ([`proprio_hand::protocol`], written from the e-manual independently of `dynamixel2`), keeps a
 //! control table per servo (XM430 layout: model, operating mode, current limit, torque enable,
 //! hardware error status, goal and present position and current), and answers with status
 //! packets: ping (also broadcast), read, write, reg write and action, sync read, fast sync read,
@@ -29,8 +29,8 @@ use std::time::Duration;
 
 use serial2::SerialPort;
 
-use crate::protocol::{self, inst, status_error, Parsed, BROADCAST_ID};
-use crate::servo::{addr, HardwareErrors, ServoModel};
+use proprio_hand::protocol::{self, inst, status_error, Parsed, BROADCAST_ID};
+use proprio_hand::servo::{addr, HardwareErrors, ServoModel};
 
 /// One virtual servo's control table and motion.
 #[derive(Debug, Clone)]

@@ -6,8 +6,8 @@
 use std::path::Path;
 use std::process::Command;
 
-use proprio_hand::{VirtualHand, VirtualHandConfig};
 use proprio_sim::select_objects;
+use proprio_virtual::{VirtualHand, VirtualHandConfig};
 use serde_json::Value;
 
 #[test]

@@ -13,13 +13,13 @@ use proprio_data::io::read_parquet;
 use proprio_data::Role;
 use proprio_hand::session::{close_to_load, release, run_plan, DropDetect, Flow};
 use proprio_hand::{
-    record, run_live, BusConfig, DxlBus, EndReason, FaultPlan, GraspConfig, Hand, HandConfig,
+    record, run_live, ActionPlan, BusConfig, DxlBus, EndReason, GraspConfig, Hand, HandConfig,
     HandError, LiveOptions, LoopConfig, PlanSource, RecordOptions, Safety, ServoHand, SessionError,
-    VirtualHand, VirtualHandConfig,
 };
 use proprio_models::RandomForest;
 use proprio_recognition::{train, PipelineConfig, Recognizer, WindowFeatures};
-use proprio_sim::{select_objects, simulate, ActionPlan, SimOptions};
+use proprio_sim::{select_objects, simulate, SimOptions};
+use proprio_virtual::{FaultPlan, VirtualHand, VirtualHandConfig};
 
 const SPEED: f64 = 2.0;
 
@@ -166,7 +166,7 @@ fn servos_follow_the_simulated_fingers() {
 /// The action plan of the recognition tests: one fixed plan of 60 random primitives, as the
 /// paper's episodes replay pre-defined action sequences.
 fn test_plan() -> ActionPlan {
-    PlanSource::Random { steps: 60, seed: 3 }.plan(0)
+    PlanSource::Seeded { steps: 60, seed: 3 }.plan(0).unwrap()
 }
 
 /// A small Random Forest on simulated episodes of `objects` (16 each, the test plan), quick to
@@ -181,7 +181,10 @@ fn small_model(objects: &str) -> Recognizer {
         episodes: 16,
         steps: 60,
         seed: 7,
-        plans: proprio_sim::PlanSource::Replay(vec![test_plan()]),
+        plans: proprio_sim::PlanSource::Plans {
+            plans: vec![test_plan()],
+            steps: None,
+        },
         ..SimOptions::default()
     };
     let (ds, _) = simulate(&centred(), &objects, &opts, &|| {}).unwrap();
@@ -289,7 +292,7 @@ fn record_appends_episodes_and_an_interruption_keeps_them() {
     let mut opts = RecordOptions {
         label: "cyl30".into(),
         episodes: 2,
-        plans: PlanSource::Random { steps: 12, seed: 0 },
+        plans: PlanSource::Seeded { steps: 12, seed: 0 },
         grasp: grasp_cfg(),
         control: loop_cfg(),
         grasp_attempts: 3,
@@ -341,7 +344,7 @@ fn record_appends_episodes_and_an_interruption_keeps_them() {
     // A second session appends; Ctrl-C during its second episode stops it cleanly: torque off,
     // the episodes recorded so far kept.
     opts.episodes = 3;
-    opts.plans = PlanSource::Random { steps: 40, seed: 1 };
+    opts.plans = PlanSource::Seeded { steps: 40, seed: 1 };
     let stop = Arc::new(AtomicBool::new(false));
     let saved = std::cell::Cell::new(0);
     let r = std::thread::scope(|sc| {
@@ -394,7 +397,7 @@ fn faults_are_retried_or_stop_the_hand_with_torque_off() {
     let mut hand = connect_retrying(&v, 5);
     let stop = AtomicBool::new(false);
     let g = close_to_load(&mut hand, &grasp_cfg(), &Safety::default(), &stop).unwrap();
-    let plan = PlanSource::Random { steps: 30, seed: 2 }.plan(0);
+    let plan = PlanSource::Seeded { steps: 30, seed: 2 }.plan(0).unwrap();
     let run = run_plan(
         &mut hand,
         &g,

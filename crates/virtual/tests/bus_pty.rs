@@ -5,10 +5,10 @@ use std::time::Duration;
 
 use proprio_hand::protocol::inst;
 use proprio_hand::servo::{addr, counts_to_rad};
-use proprio_hand::virtual_servo::VirtualServos;
 use proprio_hand::{
     Bus, BusConfig, DxlBus, Hand, HandConfig, HandError, HardwareErrors, ServoHand, ServoModel,
 };
+use proprio_virtual::virtual_servo::VirtualServos;
 
 const CFG: BusConfig = BusConfig {
     timeout: Duration::from_millis(100),

@@ -1,0 +1,27 @@
+//! # proprio-virtual: the OpenHand without hardware
+//!
+//! The device side of the servos, for testing `proprio-hand` (and any Protocol 2.0 client, e.g.
+//! ROBOTIS's Dynamixel SDK) end to end over a serial port:
+//!
+//! * [`virtual_servo`]: servos answering on a pseudo-terminal from their control tables, with
+//!   fault injection (corrupt CRC, dropped replies, missing servo, hardware error bits); their
+//!   packets are [`proprio_hand::protocol`]'s, their registers [`proprio_hand::servo`]'s.
+//! * [`virtual_hand`]: the same responder with the physics simulator (`proprio-sim`) moving
+//!   the two servos in real time and an object between the fingers, re-placed after every
+//!   drop (`proprio virtual-hand`).
+//!
+//! ```no_run
+//! use proprio_hand::{BusConfig, DxlBus, HandConfig, ServoHand};
+//! use proprio_virtual::{VirtualHand, VirtualHandConfig};
+//! let object = proprio_sim::select_objects("cyl30")?.pop();
+//! let virt = VirtualHand::spawn(VirtualHandConfig::new(object))?;
+//! let bus = DxlBus::open(virt.path(), 57600, BusConfig::default())?;
+//! let hand = ServoHand::connect(bus, HandConfig::openhand([1, 2]))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod virtual_hand;
+pub mod virtual_servo;
+
+pub use virtual_hand::{FaultPlan, VirtualHand, VirtualHandConfig};
+pub use virtual_servo::VirtualServos;
