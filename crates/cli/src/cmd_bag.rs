@@ -1,11 +1,11 @@
 //! ROS 2 bag input for `convert` (`.mcap`, or a rosbag2 directory: [`read_bag`] when [`is_bag`]
-//! says the input is one). The reading is `proprio_hand::rosbag`'s.
+//! says the input is one). The reading is `proprio_data::io::rosbag`'s.
 
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
+use proprio_data::io::rosbag::{self, BagOptions};
 use proprio_data::Dataset;
-use proprio_hand::rosbag::{self, BagOptions};
 
 /// How to read a ROS 2 bag.
 #[derive(clap::Args, Debug, Clone, Default)]

@@ -1,6 +1,7 @@
-//! The simulator against the real hand: `proprio simulate --replay` (in cmd_sim),
-//! `proprio fidelity` and `proprio calibrate`. The work is proprio-sim's `replay`, `fidelity`
-//! and `calibrate`; this module maps flags to their fields.
+//! The simulator against the real hand: `proprio simulate --replay` (in cmd_sim) and
+//! `proprio fidelity`, and what `proprio calibrate` (cmd_calibrate) shares with them: the
+//! recording's columns and reading it. The work is proprio-sim's `replay` and `fidelity`; this
+//! module maps flags to their fields.
 
 use std::path::{Path, PathBuf};
 
@@ -8,13 +9,9 @@ use anyhow::{bail, Context};
 use clap::Args;
 use proprio_data::io::{read_dataset, write_parquet};
 use proprio_data::Dataset;
-use proprio_sim::calibrate::{
-    calibrate as run_calibration, evaluate, overrides_toml, parse_plans, select_episodes,
-    sensor_noise, servo_lag_per_torque, servo_p_gain, write_atomic, CalibrationOptions,
-};
 use proprio_sim::fidelity::{fidelity as run_fidelity, plots, FidelityReport};
 use proprio_sim::replay::{replay, ReplayColumns, ReplayOptions};
-use proprio_sim::{select_objects, Registers, SimConfig};
+use proprio_sim::{select_objects, SimConfig};
 
 use crate::args::DataArgs;
 
@@ -104,7 +101,7 @@ pub fn read_recording(
     Ok((ds, cols))
 }
 
-fn load_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
+pub fn load_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
     Ok(match path {
         Some(p) => SimConfig::from_file(p)?,
         None => SimConfig::default(),
@@ -183,7 +180,8 @@ pub struct FidelityArgs {
     pub replay: ReplayColArgs,
 }
 
-fn print_report(r: &FidelityReport) {
+/// A fidelity report as text: the NRMSE table and the recordings without a replay.
+pub fn print_report(r: &FidelityReport) {
     println!(
         "NRMSE over the first {} steps, zero-referenced (1.0 = no better than predicting no motion); median [q1–q3]:",
         r.steps
@@ -211,184 +209,5 @@ pub fn fidelity(args: &FidelityArgs) -> anyhow::Result<()> {
         let files = plots(&report, &real, &sim, &cols, dir, args.overlays)?;
         eprintln!("wrote {} figures to {}", files.len(), dir.display());
     }
-    Ok(())
-}
-
-/// Fit the simulator's parameters to a recording by replaying it (CMA-ES)
-#[derive(Args, Debug, Clone)]
-pub struct CalibrateArgs {
-    /// The recording (read with the column flags below)
-    #[arg(long, value_name = "FILE")]
-    pub real: PathBuf,
-    /// Plans whose episodes the parameters are fitted to (e.g. `1-6`)
-    #[arg(long, value_name = "LIST")]
-    pub fit_plans: String,
-    /// Plans held out to check the fit (e.g. `7`)
-    #[arg(long, value_name = "LIST")]
-    pub check_plans: String,
-    /// Metadata column holding each episode's plan
-    #[arg(long, default_value = "plan", value_name = "COL")]
-    pub plan_col: String,
-    /// Fitted parameters (TOML, with provenance), to pass as `--config` or to merge into the defaults
-    #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
-    /// Fit episodes per object in each loss evaluation (spread over the fit plans)
-    #[arg(long, default_value_t = 6, value_name = "N")]
-    pub fit_episodes: usize,
-    /// Check episodes per object (default: all of the check plans)
-    #[arg(long, value_name = "N")]
-    pub check_episodes: Option<usize>,
-    /// CMA-ES generations
-    #[arg(long, default_value_t = 30, value_name = "N")]
-    pub generations: usize,
-    /// CMA-ES population (default: 4 + 3 ln of the number of parameters)
-    #[arg(long, value_name = "N")]
-    pub population: Option<usize>,
-    /// Steps replayed from each episode's start
-    #[arg(long, default_value_t = 100, value_name = "N")]
-    pub steps: usize,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Start from these parameters (TOML) instead of the defaults
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// Objects the labels name (as for `simulate`)
-    #[arg(long, default_value = "openhand", value_name = "LIST")]
-    pub objects: String,
-    #[command(flatten)]
-    pub data: DataArgs,
-    #[command(flatten)]
-    pub replay: ReplayColArgs,
-}
-
-pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
-    let started = std::time::Instant::now();
-    let base = load_config(args.config.as_deref())?;
-    let fit_plans = parse_plans(&args.fit_plans).context("--fit-plans")?;
-    let check_plans = parse_plans(&args.check_plans).context("--check-plans")?;
-    let (real, cols) = read_recording(&args.real, &args.data, &args.replay, &[&args.plan_col])?;
-    let objects = select_objects(&args.objects)?;
-    let fit = select_episodes(&real, &args.plan_col, &fit_plans, Some(args.fit_episodes))
-        .context("--fit-plans")?;
-    let check = select_episodes(&real, &args.plan_col, &check_plans, args.check_episodes)
-        .context("--check-plans")?;
-    let replay_opts = ReplayOptions {
-        steps: args.steps,
-        seed: args.seed,
-        noise: true,
-    };
-    let regs = Registers::from_config(&base.actuator);
-    let counts_per_normalized = regs.normalized_travel * regs.counts_per_turn as f64;
-    let (current_noise, position_noise) =
-        sensor_noise(&fit, &cols, counts_per_normalized, args.steps)?;
-    let mut base = base;
-    base.sensor.current_noise_counts = current_noise;
-    base.sensor.position_noise_counts = position_noise;
-    let lag = servo_lag_per_torque(&fit, &cols, &base, args.steps)?;
-    base.actuator.position_p_gain = servo_p_gain(&base, lag);
-    eprintln!(
-        "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {current_noise:.2} counts, position noise σ {position_noise:.2} counts, servo lag {lag:.4} rad/N·m (Position P Gain {:.0})",
-        fit.len(),
-        fit_plans.join(","),
-        check.len(),
-        check_plans.join(","),
-        base.actuator.position_p_gain
-    );
-    let before = evaluate(&base, &check, &cols, &objects, &replay_opts)?;
-    let cache = {
-        let mut p = args.out.clone().into_os_string();
-        p.push(".evals.jsonl");
-        PathBuf::from(p)
-    };
-    let opts = CalibrationOptions {
-        generations: args.generations,
-        population: args.population,
-        seed: args.seed,
-        replay: replay_opts.clone(),
-        cache: Some(cache.clone()),
-        ..Default::default()
-    };
-    let pb = crate::progress::bar_with(
-        args.generations as u64,
-        "calibrating [{bar:30}] {pos}/{len} generations, best loss {msg} [{elapsed}<{eta}]",
-    );
-    let cal = run_calibration(&base, &fit, &cols, &objects, &opts, &mut |_, best| {
-        pb.inc(1);
-        pb.set_message(format!("{best:.4}"));
-    })?;
-    pb.finish_and_clear();
-    let mut fitted_cfg = proprio_sim::calibrate::with_values(&base, &cal.parameters, &cal.fitted)?;
-    fitted_cfg.replay.camera_mirror_x = cal.camera_mirror_x;
-    let after = evaluate(&fitted_cfg, &check, &cols, &objects, &replay_opts)?;
-    let med = |r: &FidelityReport| {
-        r.channels
-            .iter()
-            .zip(r.medians())
-            .map(|(c, m)| format!("{c} {m:.3}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let command: Vec<String> = std::env::args().collect();
-    let header = format!(
-        "# proprio-sim parameters fitted by `proprio calibrate` (merge over config/default.toml).\n\
-         # command: {}\n\
-         # data: {} ({} fit episodes of plans {}, {} per object; check: {} episodes of plans {})\n\
-         # CMA-ES: {} generations, {} evaluations ({} from the cache), seed {}\n\
-         # loss on the fit episodes (mean capped NRMSE + drops): {:.4} -> {:.4}\n\
-         # camera_mirror_x: loss {:.4} unmirrored, {:.4} mirrored -> {}\n\
-         # check plans, median NRMSE before: {}\n\
-         # check plans, median NRMSE after:  {}\n\
-         # sensor noise from the recordings' second differences; servo P gain from their lag per load\n",
-        command.join(" "),
-        args.real.display(),
-        fit.len(),
-        fit_plans.join(","),
-        args.fit_episodes,
-        check.len(),
-        check_plans.join(","),
-        cal.generations,
-        cal.evaluations,
-        cal.cached,
-        args.seed,
-        cal.loss_initial,
-        cal.loss_fitted,
-        cal.mirror_losses[0],
-        cal.mirror_losses[1],
-        cal.camera_mirror_x,
-        med(&before),
-        med(&after),
-    );
-    let body = overrides_toml(
-        &cal.parameters,
-        &cal.fitted,
-        &[
-            ("replay.camera_mirror_x", cal.camera_mirror_x.to_string()),
-            ("sensor.current_noise_counts", format!("{current_noise:.4}")),
-            (
-                "sensor.position_noise_counts",
-                format!("{position_noise:.4}"),
-            ),
-            (
-                "actuator.position_p_gain",
-                format!("{:.1}", base.actuator.position_p_gain),
-            ),
-        ],
-    );
-    // the file must load as a configuration before it is written
-    SimConfig::from_toml_overrides(&body).context("the fitted parameters do not load")?;
-    write_atomic(&args.out, &format!("{header}\n{body}"))?;
-    println!("Check plans before calibration:");
-    print_report(&before);
-    println!("\nCheck plans after calibration:");
-    print_report(&after);
-    println!(
-        "\nwrote {} (loss {:.4} -> {:.4} on the fit episodes; {} evaluations, cache {}) in {:.0} s",
-        args.out.display(),
-        cal.loss_initial,
-        cal.loss_fitted,
-        cal.evaluations,
-        cache.display(),
-        started.elapsed().as_secs_f64()
-    );
     Ok(())
 }

@@ -37,10 +37,18 @@ pub struct ReproduceArgs {
     /// 0: a new random plan for every episode
     #[arg(long, value_name = "K")]
     pub plans: Option<usize>,
-    /// The real OpenHand recordings of experiment 10 (default: the shared copy beside the
+    /// The real OpenHand recordings of experiments 10 and 11 (default: the shared copy beside the
     /// checkout, `../shared/data/openhand/train.csv.gz`; without one, the experiment is skipped)
     #[arg(long, value_name = "FILE")]
     pub openhand: Option<PathBuf>,
+    /// Training window stride on the real recordings and their replays (paper protocol: 10,
+    /// --quick: 50)
+    #[arg(long, value_name = "S")]
+    pub real_stride: Option<usize>,
+    /// The simulated hand: a TOML file over the simulator's defaults, e.g. a fit of `proprio
+    /// calibrate` such as crates/sim/config/fitted-openhand.toml (default: the defaults)
+    #[arg(long, value_name = "FILE")]
+    pub sim_config: Option<PathBuf>,
 }
 
 fn parse_only(s: &str) -> Result<Vec<Experiment>, String> {
@@ -65,6 +73,9 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     if let Some(n) = args.test_episodes {
         p.test_episodes = n;
     }
+    if let Some(s) = args.real_stride {
+        p.real_stride = s;
+    }
     if let Some(k) = args.plans {
         p.plans = (k > 0).then_some(k);
     }
@@ -82,7 +93,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
             if shared.is_none() {
                 eprintln!(
                     "note: no shared copy of the OpenHand recordings beside the checkout: \
-                     experiment 10 (the real hand) is skipped; give --openhand FILE to run it"
+                     experiments 10 and 11 (the real hand) are skipped; give --openhand FILE to run them"
                 );
             }
             shared
@@ -92,11 +103,16 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .only
         .clone()
         .unwrap_or_else(|| Experiment::ALL.to_vec());
+    let sim = match &args.sim_config {
+        Some(path) => proprio_sim::SimConfig::from_file(path)?,
+        None => proprio_sim::SimConfig::default(),
+    };
     let opts = Options {
         out: args.out.clone(),
         protocol: p,
         seed: args.seed,
         openhand,
+        sim,
         progress: std::io::stderr().is_terminal(),
     };
     let summary = reproduce(opts, &only)?;

@@ -4,16 +4,21 @@
 
 mod args;
 mod cmd_bag;
+mod cmd_calibrate;
+mod cmd_convert;
+mod cmd_eval;
 mod cmd_hand;
 mod cmd_live;
+mod cmd_recognize;
 mod cmd_record;
 mod cmd_replay;
 mod cmd_reproduce;
 mod cmd_sim;
+mod cmd_train;
 mod cmd_virtual;
-mod commands;
+mod common;
+mod model_args;
 mod progress;
-mod zoo;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,7 +26,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use args::{DataArgs, PipelineArgs};
-use zoo::ModelArgs;
+use model_args::ModelArgs;
 
 /// Recognize the object an underactuated hand holds from its actuator signals alone
 /// (angles, torques, actions), as in "Kinesthetic-based In-Hand Object Recognition with an
@@ -114,7 +119,7 @@ enum Command {
     /// Compare replayed episodes with their recordings, step by step (NRMSE per channel)
     Fidelity(cmd_replay::FidelityArgs),
     /// Fit the simulator's parameters to a recording by replaying it (CMA-ES)
-    Calibrate(cmd_replay::CalibrateArgs),
+    Calibrate(cmd_calibrate::CalibrateArgs),
     /// Emulate the hand's two servos on a pseudo-terminal, moved by the physics simulator
     VirtualHand(cmd_virtual::VirtualHandArgs),
     /// Recognize the object in a hand live: grasp, run an action plan, stop when certain
@@ -158,21 +163,21 @@ fn main() -> ExitCode {
             output,
             data,
             bag,
-        } => commands::convert(&input, &output, &data, &bag),
+        } => cmd_convert::convert(&input, &output, &data, &bag),
         Command::Train {
             data,
             out,
             model,
             pipeline,
             columns,
-        } => commands::train(&data, &out, &model, &pipeline, &columns),
+        } => cmd_train::train(&data, &out, &model, &pipeline, &columns),
         Command::Eval {
             model,
             data,
             vote_windows,
             json,
             columns,
-        } => commands::eval(&model, &data, vote_windows, json, &columns),
+        } => cmd_eval::eval(&model, &data, vote_windows, json, &columns),
         Command::Cv {
             data,
             folds,
@@ -181,7 +186,7 @@ fn main() -> ExitCode {
             model,
             pipeline,
             columns,
-        } => commands::cv(
+        } => cmd_eval::cv(
             &data,
             folds,
             vote_windows,
@@ -193,7 +198,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cmd_sim::simulate(&args),
         Command::Render(args) => cmd_sim::render(&args),
         Command::Fidelity(args) => cmd_replay::fidelity(&args),
-        Command::Calibrate(args) => cmd_replay::calibrate(&args),
+        Command::Calibrate(args) => cmd_calibrate::calibrate(&args),
         Command::VirtualHand(args) => cmd_hand::finish(cmd_virtual::virtual_hand(&args)),
         Command::Live(args) => cmd_hand::finish(cmd_live::live(&args)),
         Command::Record(args) => cmd_hand::finish(cmd_record::record(&args)),
@@ -204,7 +209,7 @@ fn main() -> ExitCode {
             data,
             episode,
             columns,
-        } => commands::recognize(&model, &data, episode.as_deref(), &columns),
+        } => cmd_recognize::recognize(&model, &data, episode.as_deref(), &columns),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -449,7 +449,7 @@ fn basic_motions_rf_reaches_095() {
 #[test]
 fn convert_ros2_bag() {
     let dir = tempfile::tempdir().unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hand/tests/make_bags.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/tests/make_bags.py");
     let made = Command::new("python3")
         .arg(&script)
         .arg(dir.path())
@@ -574,6 +574,30 @@ fn reproduce_names_a_missing_openhand_file() {
     let e = stderr(&o);
     assert!(
         e.contains("--openhand") && e.contains("nowhere.csv.gz"),
+        "{e}"
+    );
+    assert!(!dir.path().join("r").exists(), "nothing written");
+}
+
+#[test]
+fn reproduce_names_a_bad_sim_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("hand.toml");
+    std::fs::write(&bad, "[tendon]\nno_such_parameter = 1\n").unwrap();
+    let o = run(&[
+        "reproduce",
+        "--quick",
+        "--only",
+        "table1",
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+        "--sim-config",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("hand.toml") && e.contains("no_such_parameter"),
         "{e}"
     );
     assert!(!dir.path().join("r").exists(), "nothing written");

@@ -84,6 +84,85 @@ impl Channel {
     }
 }
 
+/// The channels of a hand's actuators: `{joint}.angle` (angle) for every joint, then
+/// `{joint}.torque` (torque). The live hand's states and the ROS bag reader's are named so.
+pub fn joint_channels(joints: &[String]) -> Vec<Channel> {
+    joints
+        .iter()
+        .map(|j| Channel::new(format!("{j}.angle"), Role::Angle))
+        .chain(
+            joints
+                .iter()
+                .map(|j| Channel::new(format!("{j}.torque"), Role::Torque)),
+        )
+        .collect()
+}
+
+/// Why an episode ended, as its `end_reason` metadata says ([`EndReason::as_str`]): simulated,
+/// replayed and recorded episodes alike. The simulator's episodes end by
+/// [`PlanEnded`](EndReason::PlanEnded), [`Dropped`](EndReason::Dropped) or
+/// [`NoGrasp`](EndReason::NoGrasp); the hand's sessions by any of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum EndReason {
+    /// The plan ran to its end (`steps`).
+    PlanEnded,
+    /// The recognizer's certainty passed the threshold (`certain`; live recognition only).
+    Certain,
+    /// The loads fell away or the object left the fingers: it dropped (`drop`).
+    Dropped,
+    /// Ctrl-C (`interrupted`; the hand only).
+    Interrupted,
+    /// A fault, e.g. a servo lost (`fault`; the hand only).
+    Fault,
+    /// No grasp succeeded (within the attempts allowed); no state was recorded (`no_grasp`).
+    NoGrasp,
+}
+
+impl EndReason {
+    pub const ALL: [EndReason; 6] = [
+        EndReason::PlanEnded,
+        EndReason::Certain,
+        EndReason::Dropped,
+        EndReason::Interrupted,
+        EndReason::Fault,
+        EndReason::NoGrasp,
+    ];
+
+    /// The metadata string (datasets on disk hold these).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EndReason::PlanEnded => "steps",
+            EndReason::Certain => "certain",
+            EndReason::Dropped => "drop",
+            EndReason::Interrupted => "interrupted",
+            EndReason::Fault => "fault",
+            EndReason::NoGrasp => "no_grasp",
+        }
+    }
+}
+
+impl fmt::Display for EndReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for EndReason {
+    type Err = String;
+    /// The metadata string, exactly as [`EndReason::as_str`] writes it.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        EndReason::ALL
+            .into_iter()
+            .find(|r| r.as_str() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown end reason `{s}`: expected {}",
+                    EndReason::ALL.map(EndReason::as_str).join(", ")
+                )
+            })
+    }
+}
+
 /// One episode `E_i = {x_0, ..., x_z}` with its label `y_i` (paper §II-B).
 ///
 /// States are stored row-major: `values[t * n_channels + c]` is channel `c` at step `t`; the
@@ -151,5 +230,46 @@ impl Episode {
     /// A metadata value, e.g. `episode.get("plan")`.
     pub fn get(&self, key: &str) -> Option<&str> {
         self.meta.get(key).map(String::as_str)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn end_reasons_keep_their_metadata_strings() {
+        let strings = EndReason::ALL.map(EndReason::as_str);
+        assert_eq!(
+            strings,
+            [
+                "steps",
+                "certain",
+                "drop",
+                "interrupted",
+                "fault",
+                "no_grasp"
+            ]
+        );
+        for r in EndReason::ALL {
+            assert_eq!(r.to_string().parse::<EndReason>(), Ok(r));
+        }
+        let e = "dropped".parse::<EndReason>().unwrap_err();
+        assert!(e.contains("`dropped`") && e.contains("no_grasp"), "{e}");
+    }
+
+    #[test]
+    fn joint_channels_are_angles_then_torques() {
+        let c = joint_channels(&["a".into(), "b".into()]);
+        let names: Vec<(&str, Role)> = c.iter().map(|c| (c.name.as_str(), c.role)).collect();
+        assert_eq!(
+            names,
+            [
+                ("a.angle", Role::Angle),
+                ("b.angle", Role::Angle),
+                ("a.torque", Role::Torque),
+                ("b.torque", Role::Torque)
+            ]
+        );
     }
 }

@@ -1,13 +1,14 @@
 //! The data model of proprio: what a kinesthetic recording *is*, independent of where it came from.
 //!
 //! * [`Episode`]: one grasp-and-manipulate run of the hand on one object: a label, optional
-//!   metadata (plan, session, category, why it ended) and a sequence of states.
+//!   metadata (plan, session, category, why it ended: [`EndReason`]) and a sequence of states.
 //! * [`Channel`] and [`Role`]: each column of a state has a role, `angle`, `torque`, `action`,
 //!   `signal` (a generic channel, e.g. benchmark data) or `truth` (simulator ground truth, never a
 //!   feature).
 //! * [`Dataset`]: episodes sharing one channel list, plus the class list.
 //! * [`Windows`]: the paper's length-`w` sequences `S_w` (§II-C), the input of every classifier.
-//! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet) and the native Parquet writer.
+//! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet; ROS 2 bags behind the `rosbag` feature) and
+//!   the native Parquet writer.
 //! * [`openhand`]: the columns of the real OpenHand recordings, and where their shared copy is.
 //! * [`plan`]: action plans (random primitives, plans read from CSV or a dataset) and
 //!   [`plan::PlanSource`], where each episode's plan comes from (simulator and hand alike).
@@ -32,6 +33,6 @@ pub mod plan;
 mod window;
 
 pub use dataset::Dataset;
-pub use episode::{Channel, Episode, Role};
+pub use episode::{joint_channels, Channel, EndReason, Episode, Role};
 pub use error::DataError;
 pub use window::Windows;

@@ -19,6 +19,7 @@
 //!     protocol: Protocol::quick(),
 //!     seed: 0,
 //!     openhand: proprio_data::openhand::shared_copy(),
+//!     sim: proprio_sim::SimConfig::default(),
 //!     progress: true,
 //! };
 //! let summary = reproduce(opts, &Experiment::ALL).unwrap();

@@ -182,6 +182,10 @@ impl Protocol {
             self.real_folds >= 2,
             "need at least 2 folds on the real recordings"
         );
+        anyhow::ensure!(
+            self.real_stride >= 1,
+            "real_stride = 0: the training stride on the real recordings must be at least 1"
+        );
         Ok(())
     }
 }

@@ -11,7 +11,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proprio_data::io::{read_dataset, write_parquet, ReadOptions};
-use proprio_data::{Dataset, Role};
+use proprio_data::{Dataset, EndReason, Role};
 use proprio_recognition::cv::group_folds;
 use proprio_recognition::{
     episode_scores, train, Bundle, ClassWeight, EpisodeScores, FeatureSet, PipelineConfig, Source,
@@ -161,6 +161,9 @@ pub struct Options {
     /// The real recordings (e.g. [`proprio_data::openhand::shared_copy`]); `None` skips
     /// experiment 10.
     pub openhand: Option<PathBuf>,
+    /// The simulated hand of every simulated episode and of the replays (default: the
+    /// simulator's default configuration; e.g. a fitted one of `proprio calibrate`).
+    pub sim: proprio_sim::SimConfig,
     /// Draw a progress bar (on a terminal).
     pub progress: bool,
 }
@@ -175,7 +178,7 @@ pub struct Data {
     pub simulated_seconds: f64,
 }
 
-/// The real recordings replayed on the simulated hand (its default configuration), each from
+/// The real recordings replayed on the run's simulated hand ([`Options::sim`]), each from
 /// its own recorded start with its recorded targets (`proprio_sim::replay`), and the same real
 /// episodes cut to their replay's length, so that both sides have the same episodes and steps.
 pub struct Replayed {
@@ -225,6 +228,8 @@ impl Runner {
             env!("CARGO_PKG_VERSION"),
             CACHE_GENERATION,
             openhand,
+            // The default configuration keeps the tags of earlier caches.
+            (opts.sim != proprio_sim::SimConfig::default()).then(|| hash_of(&opts.sim)),
         ));
         let cache = opts
             .out
@@ -289,7 +294,7 @@ impl Runner {
             self.bar
                 .set_message("replaying the real recordings on the simulator");
             let (replay, summary) = proprio_sim::replay::replay(
-                &proprio_sim::SimConfig::default(),
+                &self.opts.sim,
                 real,
                 &proprio_sim::replay::ReplayColumns::openhand(),
                 &proprio_sim::openhand_objects(),
@@ -306,7 +311,7 @@ impl Runner {
         let drops = replay
             .episodes
             .iter()
-            .filter(|e| e.get("end_reason") == Some("drop"))
+            .filter(|e| e.get("end_reason") == Some(EndReason::Dropped.as_str()))
             .count();
         // The real side: the replayed episodes, cut to the replay's length.
         let by_id: std::collections::HashMap<&str, usize> = real
@@ -336,7 +341,7 @@ impl Runner {
 
     fn load_data(&self) -> Result<Data> {
         let p = &self.opts.protocol;
-        let cfg = proprio_sim::SimConfig::default();
+        let cfg = self.opts.sim.clone();
         let t0 = Instant::now();
         let s0 = self.opts.seed;
         let mut simulated = false;

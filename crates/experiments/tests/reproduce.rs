@@ -56,6 +56,7 @@ fn opts(out: &Path, openhand: Option<std::path::PathBuf>) -> Options {
         protocol: tiny(),
         seed: 3,
         openhand,
+        sim: proprio_sim::SimConfig::default(),
         progress: false,
     }
 }
@@ -112,7 +113,11 @@ fn every_experiment_reports_resumes_and_repeats() {
                 sr.records
             );
         }
-        assert!(sr.notes[0].contains("recorded episodes replayed"), "{}", sr.notes[0]);
+        assert!(
+            sr.notes[0].contains("recorded episodes replayed"),
+            "{}",
+            sr.notes[0]
+        );
     }
     // Success rates are rates.
     for e in &s.experiments {

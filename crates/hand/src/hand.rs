@@ -4,7 +4,7 @@
 //! `live` and `record` take any [`Hand`], so that the real hand, a hand on the
 //! virtual servos and the simulator-driven virtual hand of `proprio-virtual` all plug in.
 
-use proprio_data::{Channel, Role};
+use proprio_data::{joint_channels, Channel};
 
 use crate::bus::Bus;
 use crate::servo::{addr, counts_to_rad, rad_to_counts, HardwareErrors, OperatingMode, ServoModel};
@@ -24,24 +24,10 @@ pub struct HandState {
 }
 
 impl HandState {
-    /// The state as a row of [`channels`]: angles, then torques.
+    /// The state as a row of [`Hand::channels`]: angles, then torques.
     pub fn to_row(&self) -> Vec<f64> {
         self.angles.iter().chain(&self.torques).copied().collect()
     }
-}
-
-/// The channels a hand's states fill: `{joint}.angle` (angle) for every joint, then
-/// `{joint}.torque` (torque). The ROS bag reader names its channels the same way.
-pub fn channels(joints: &[String]) -> Vec<Channel> {
-    joints
-        .iter()
-        .map(|j| Channel::new(format!("{j}.angle"), Role::Angle))
-        .chain(
-            joints
-                .iter()
-                .map(|j| Channel::new(format!("{j}.torque"), Role::Torque)),
-        )
-        .collect()
 }
 
 /// A hand whose actuators can be read and commanded.
@@ -57,9 +43,10 @@ pub trait Hand {
     /// Switches the actuators' torque off: the hand goes limp and releases.
     fn stop(&mut self) -> Result<(), HandError>;
 
-    /// The channels of [`HandState::to_row`].
+    /// The channels of [`HandState::to_row`]: `{joint}.angle` for every joint, then
+    /// `{joint}.torque` ([`joint_channels`]).
     fn channels(&self) -> Vec<Channel> {
-        channels(self.joint_names())
+        joint_channels(self.joint_names())
     }
 }
 

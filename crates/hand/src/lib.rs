@@ -1,6 +1,7 @@
-//! The hand side of proprio: talking to a Yale OpenHand's Dynamixel servos, running the paper's
-//! sessions on it, and reading ROS 2 recordings. No simulator here: the virtual servos and the
-//! simulator-driven virtual hand that test all this without hardware are `proprio-virtual`'s.
+//! The hand side of proprio: talking to a Yale OpenHand's Dynamixel servos and running the
+//! paper's sessions on it (its ROS 2 recordings are read by `proprio_data::io::rosbag`). No
+//! simulator here: the virtual servos and the simulator-driven virtual hand that test all this
+//! without hardware are `proprio-virtual`'s.
 //!
 //! * [`servo`]: control table addresses (X series / MX(2.0), Protocol 2.0), servo models and
 //!   the conversion of counts to radians and of current to N·m.
@@ -9,15 +10,14 @@
 //! * [`hand`]: the [`Hand`] trait (read angles and torques, command angles, enable, stop) and
 //!   [`ServoHand`] on any [`Bus`]: a servo lost or a hardware error (overload) stops the hand,
 //!   torque off, with a clear [`HandError`].
-//! * [`protocol`]: Protocol 2.0 packets (CRC-16, byte stuffing, parsing), written from the
+//! * [`packet`]: Protocol 2.0 packets (CRC-16, byte stuffing, parsing), written from the
 //!   e-manual, independently of `dynamixel2`; `proprio-virtual` answers with it as the servos'
 //!   device side.
 //! * [`session`]: grasp to a load threshold, a fixed-rate action plan loop with safety limits
 //!   and timing statistics, release; [`live`]: that loop feeding a streaming recognizer;
 //!   [`record`]: the collection loop appending episodes to a Parquet dataset. Their action
-//!   plans ([`ActionPlan`], [`PlanSource`]) are [`proprio_data::plan`]'s.
-//! * [`rosbag`]: ROS 2 MCAP bags (`sensor_msgs/JointState`, the OpenHand node's
-//!   `/gripper/pos` and `/gripper/load`) into a [`proprio_data::Dataset`].
+//!   plans ([`ActionPlan`], [`PlanSource`]) are [`proprio_data::plan`]'s, and so is how an
+//!   episode ends ([`EndReason`], its `end_reason` metadata).
 //!
 //! ```no_run
 //! use proprio_hand::{BusConfig, DxlBus, Hand, HandConfig, ServoHand};
@@ -35,9 +35,8 @@ pub mod bus;
 mod error;
 pub mod hand;
 pub mod live;
-pub mod protocol;
+pub mod packet;
 pub mod record;
-pub mod rosbag;
 pub mod servo;
 pub mod session;
 
@@ -46,7 +45,7 @@ pub use error::HandError;
 pub use hand::{Hand, HandConfig, HandState, ServoHand};
 pub use live::{run_live, LiveOptions, LiveReport, LiveStep};
 pub use proprio_data::plan::{ActionPlan, PlanSource};
+pub use proprio_data::EndReason;
 pub use record::{record, RecordEvent, RecordOptions, RecordReport};
-pub use rosbag::{read_bag, BagError, BagOptions};
 pub use servo::{HardwareErrors, OperatingMode, ServoModel};
-pub use session::{EndReason, GraspConfig, LoopConfig, Safety, SessionError, TimingReport};
+pub use session::{GraspConfig, LoopConfig, Safety, SessionError, TimingReport};

@@ -12,10 +12,13 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use proprio_data::{Channel, Role};
+use proprio_data::{joint_channels, Channel, Role};
 
 use crate::hand::{Hand, HandState};
 use crate::HandError;
+
+/// How a plan loop ended: proprio-data's [`EndReason`], each episode's `end_reason`.
+pub use proprio_data::EndReason;
 
 /// Why a session could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -276,36 +279,6 @@ pub fn release<H: Hand + ?Sized>(
     moved.and(off)
 }
 
-/// How a plan loop ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EndReason {
-    /// The plan ran to its end.
-    PlanEnded,
-    /// The recognizer's certainty passed the threshold.
-    Certain,
-    /// The loads fell away: the object dropped.
-    Dropped,
-    /// Ctrl-C.
-    Interrupted,
-    /// A fault (see the error).
-    Fault,
-    /// The grasp failed; no state was recorded.
-    NoGrasp,
-}
-
-impl EndReason {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            EndReason::PlanEnded => "steps",
-            EndReason::Certain => "certain",
-            EndReason::Dropped => "drop",
-            EndReason::Interrupted => "interrupted",
-            EndReason::Fault => "fault",
-            EndReason::NoGrasp => "no_grasp",
-        }
-    }
-}
-
 /// What a step callback tells the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Flow {
@@ -403,7 +376,7 @@ impl Timer {
 /// The channels of a session's states: `{joint}.angle`, `{joint}.torque`, `{joint}.action`
 /// (the goal change applied after the state, rad).
 pub fn session_channels(joints: &[String]) -> Vec<Channel> {
-    let mut c = crate::hand::channels(joints);
+    let mut c = joint_channels(joints);
     c.extend(
         joints
             .iter()

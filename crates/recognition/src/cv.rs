@@ -33,6 +33,28 @@ pub struct CvReport {
 }
 
 impl CvReport {
+    /// The classes of the folds' confusions (the dataset's, the same in every fold).
+    pub fn classes(&self) -> &[String] {
+        self.folds
+            .first()
+            .map_or(&[], |f| f.evaluation.classes.as_slice())
+    }
+
+    /// The confusion of the held-out episodes by vote, all folds together (rows: true class,
+    /// columns: predicted, in [`CvReport::classes`] order).
+    pub fn confusion(&self) -> Vec<Vec<usize>> {
+        let m = self.classes().len();
+        let mut total = vec![vec![0; m]; m];
+        for f in &self.folds {
+            for (i, row) in f.evaluation.confusion.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    total[i][j] += v;
+                }
+            }
+        }
+        total
+    }
+
     pub fn summary_json(&self) -> serde_json::Value {
         serde_json::json!({
             "group_key": self.group_key,

@@ -190,6 +190,32 @@ fn recognizes_and_votes() {
 }
 
 #[test]
+fn cross_validation_sums_the_folds_confusions() {
+    let ds = dataset(6, 40);
+    let r = proprio_recognition::cv::cross_validate(
+        &ds,
+        "plan",
+        3,
+        &config(),
+        &CentroidTrainer,
+        None,
+        |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(r.folds.len(), 3);
+    assert_eq!(r.classes(), ["big", "small"]);
+    let total = r.confusion();
+    for (i, row) in total.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            let sum: usize = r.folds.iter().map(|f| f.evaluation.confusion[i][j]).sum();
+            assert_eq!(*v, sum);
+        }
+    }
+    // every episode is held out once
+    assert_eq!(total.iter().flatten().sum::<usize>(), ds.len());
+}
+
+#[test]
 fn without_reference_the_session_offset_confuses() {
     let cfg = PipelineConfig {
         reference: Reference::None,

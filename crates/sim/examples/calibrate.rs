@@ -147,7 +147,7 @@ fn main() {
                 noise: true,
             };
             let ep = run_episode(&cfg, &shape, &opts, 1000 + k as u64);
-            if ep.end_reason == EndReason::Drop {
+            if ep.end_reason == EndReason::Dropped {
                 drops += 1;
             }
             sim_yaw.push(yaw_range(

@@ -85,7 +85,11 @@ fn main() {
                 format!(
                     "{}/{seed}{}",
                     o.name,
-                    if reason == EndReason::Drop { "!" } else { "" }
+                    if reason == EndReason::Dropped {
+                        "!"
+                    } else {
+                        ""
+                    }
                 ),
                 hi - lo,
             ));

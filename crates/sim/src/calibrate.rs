@@ -286,6 +286,45 @@ pub fn servo_p_gain(cfg: &SimConfig, lag_per_torque: f64) -> f64 {
     cfg.actuator.position_p_gain * sim / lag_per_torque
 }
 
+/// What the recordings tell without a fit: the sensors' noise and the servo's lag under load.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Measured {
+    /// σ of the current readings, counts ([`sensor_noise`]).
+    pub current_noise_counts: f64,
+    /// σ of the position readings, counts ([`sensor_noise`]).
+    pub position_noise_counts: f64,
+    /// The servo's lag per unit of load, rad per N·m ([`servo_lag_per_torque`]).
+    pub lag_per_torque: f64,
+    /// The Position P Gain that gives the simulated servo that lag ([`servo_p_gain`]).
+    pub position_p_gain: f64,
+}
+
+/// Measures on the first `steps` states of `real`'s episodes what needs no fit (sensor noise,
+/// then the servo's lag and its P gain), and returns `base` with it set, the starting point of
+/// [`calibrate`].
+pub fn measure(
+    base: &SimConfig,
+    real: &Dataset,
+    cols: &ReplayColumns,
+    steps: usize,
+) -> Result<(SimConfig, Measured), SimError> {
+    let regs = crate::actuator::Registers::from_config(&base.actuator);
+    let counts_per_normalized = regs.normalized_travel * regs.counts_per_turn as f64;
+    let (current_noise, position_noise) = sensor_noise(real, cols, counts_per_normalized, steps)?;
+    let mut cfg = base.clone();
+    cfg.sensor.current_noise_counts = current_noise;
+    cfg.sensor.position_noise_counts = position_noise;
+    let lag = servo_lag_per_torque(real, cols, &cfg, steps)?;
+    cfg.actuator.position_p_gain = servo_p_gain(&cfg, lag);
+    let measured = Measured {
+        current_noise_counts: current_noise,
+        position_noise_counts: position_noise,
+        lag_per_torque: lag,
+        position_p_gain: cfg.actuator.position_p_gain,
+    };
+    Ok((cfg, measured))
+}
+
 /// How to calibrate.
 #[derive(Debug, Clone)]
 pub struct CalibrationOptions {
@@ -331,6 +370,42 @@ pub struct Calibration {
     pub generations: usize,
     /// Best loss after each generation.
     pub history: Vec<f64>,
+}
+
+impl Calibration {
+    /// `base` (the configuration the fit started from) with the fitted values and the chosen
+    /// camera mirror.
+    pub fn config(&self, base: &SimConfig) -> Result<SimConfig, SimError> {
+        let mut cfg = with_values(base, &self.parameters, &self.fitted)?;
+        cfg.replay.camera_mirror_x = self.camera_mirror_x;
+        Ok(cfg)
+    }
+
+    /// The fit as TOML overrides of the defaults: the fitted parameters, the camera mirror and
+    /// what was `measured`; an error unless it loads as a configuration.
+    pub fn overrides(&self, measured: &Measured) -> Result<String, SimError> {
+        let body = overrides_toml(
+            &self.parameters,
+            &self.fitted,
+            &[
+                ("replay.camera_mirror_x", self.camera_mirror_x.to_string()),
+                (
+                    "sensor.current_noise_counts",
+                    format!("{:.4}", measured.current_noise_counts),
+                ),
+                (
+                    "sensor.position_noise_counts",
+                    format!("{:.4}", measured.position_noise_counts),
+                ),
+                (
+                    "actuator.position_p_gain",
+                    format!("{:.1}", measured.position_p_gain),
+                ),
+            ],
+        );
+        SimConfig::from_toml_overrides(&body)?;
+        Ok(body)
+    }
 }
 
 /// One evaluated point. The point and the loss are stored as their bits too, so that a resumed
@@ -679,6 +754,48 @@ mod tests {
         .unwrap();
         assert_eq!(over.sensor.current_noise_counts, 2.5);
         for (p, v) in PARAMETERS.iter().zip(&values) {
+            assert!((get(&over, p.key).unwrap() - v).abs() <= 1e-6 * v.abs());
+        }
+    }
+
+    #[test]
+    fn a_calibration_gives_its_config_and_overrides() {
+        let base = SimConfig::default();
+        let fitted: Vec<f64> = PARAMETERS.iter().map(|p| p.from_unit(0.75)).collect();
+        let cal = Calibration {
+            parameters: PARAMETERS.to_vec(),
+            initial: PARAMETERS
+                .iter()
+                .map(|p| get(&base, p.key).unwrap())
+                .collect(),
+            fitted: fitted.clone(),
+            loss_initial: 1.0,
+            loss_fitted: 0.5,
+            camera_mirror_x: !base.replay.camera_mirror_x,
+            mirror_losses: [1.0, 1.1],
+            evaluations: 10,
+            cached: 0,
+            generations: 1,
+            history: vec![0.5],
+        };
+        let cfg = cal.config(&base).unwrap();
+        assert_eq!(cfg.replay.camera_mirror_x, cal.camera_mirror_x);
+        for (p, v) in PARAMETERS.iter().zip(&fitted) {
+            assert_eq!(get(&cfg, p.key).unwrap(), *v);
+        }
+        let measured = Measured {
+            current_noise_counts: 1.25,
+            position_noise_counts: 0.5,
+            lag_per_torque: 0.03,
+            position_p_gain: 812.0,
+        };
+        let text = cal.overrides(&measured).unwrap();
+        let over = SimConfig::from_toml_overrides(&text).unwrap();
+        assert_eq!(over.replay.camera_mirror_x, cal.camera_mirror_x);
+        assert_eq!(over.sensor.current_noise_counts, 1.25);
+        assert_eq!(over.sensor.position_noise_counts, 0.5);
+        assert_eq!(over.actuator.position_p_gain, 812.0);
+        for (p, v) in PARAMETERS.iter().zip(&fitted) {
             assert!((get(&over, p.key).unwrap() - v).abs() <= 1e-6 * v.abs());
         }
     }

@@ -14,26 +14,10 @@ use crate::hand::Hand;
 use crate::objects::ObjectSpec;
 use crate::plan::ActionPlan;
 
-/// Why an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EndReason {
-    /// The plan ran to its end.
-    Steps,
-    /// The object left the fingers.
-    Drop,
-    /// No grasp succeeded within `grasp.max_attempts`.
-    NoGrasp,
-}
-
-impl EndReason {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            EndReason::Steps => "steps",
-            EndReason::Drop => "drop",
-            EndReason::NoGrasp => "no_grasp",
-        }
-    }
-}
+/// Why an episode ended: proprio-data's [`EndReason`], each episode's `end_reason`. A simulated
+/// episode ends by [`PlanEnded`](EndReason::PlanEnded) (`steps`), [`Dropped`](EndReason::Dropped)
+/// (`drop`) or [`NoGrasp`](EndReason::NoGrasp) (`no_grasp`), never by the hand's other reasons.
+pub use proprio_data::EndReason;
 
 /// Per-recording-session calibration errors of the two sensors (applied to the readings only).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -362,7 +346,7 @@ pub fn run_on_hand(
                 let last = values.len() - N_CHANNELS;
                 values[last + 4] = 0.0;
                 values[last + 5] = 0.0;
-                return (values, EndReason::Drop);
+                return (values, EndReason::Dropped);
             }
         }
         if t == n {
@@ -373,7 +357,7 @@ pub fn run_on_hand(
         }
         hand.run(sub);
     }
-    (values, EndReason::Steps)
+    (values, EndReason::PlanEnded)
 }
 
 /// One complete episode from `seed`: grasp (retrying failures) and plan.

@@ -15,7 +15,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use proprio_data::{Dataset, Episode};
+use proprio_data::{Dataset, EndReason, Episode};
 use serde::Serialize;
 
 use crate::replay::{ChannelIndices, ReplayColumns};
@@ -247,10 +247,11 @@ fn score_pair(
     let (r0, s0) = (real.state(0), sim.state(0));
     let start_offset = (r0[rs.pose[0]] - s0[ss.pose[0]]).hypot(r0[rs.pose[1]] - s0[ss.pose[1]]);
     let real_dropped = match real.get("end_reason") {
-        Some(reason) if real.len() < window => reason == "drop",
+        Some(reason) if real.len() < window => reason == EndReason::Dropped.as_str(),
         _ => real.len() < window,
     };
-    let sim_dropped = sim.get("end_reason") == Some("drop") || sim.len() < real.len().min(window);
+    let sim_dropped = sim.get("end_reason") == Some(EndReason::Dropped.as_str())
+        || sim.len() < real.len().min(window);
     PairScore {
         id: real.id.clone(),
         object: real.label.clone(),

@@ -166,7 +166,7 @@ pub fn simulate(
                 };
                 let ep = run_episode(cfg, &shapes[job.object], &eo, seed);
                 failed += ep.failed_grasps;
-                let rerun = ep.end_reason == EndReason::Drop
+                let rerun = ep.end_reason == EndReason::Dropped
                     && !opts.keep_drops
                     && reruns < cfg.episode.max_reruns;
                 if !rerun {
@@ -191,7 +191,7 @@ pub fn simulate(
             summary.no_grasp += 1;
             continue;
         }
-        if d.ep.end_reason == EndReason::Drop {
+        if d.ep.end_reason == EndReason::Dropped {
             summary.drops_kept += 1;
         }
         let o = &objects[job.object];

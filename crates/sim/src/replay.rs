@@ -308,7 +308,7 @@ pub fn replay_episode(
             if no_contact >= cfg.episode.drop_no_contact_time - 1e-9 || dropped_below(&hand) {
                 return Replayed {
                     states,
-                    end_reason: EndReason::Drop,
+                    end_reason: EndReason::Dropped,
                     failed_grasps,
                 };
             }
@@ -329,7 +329,7 @@ pub fn replay_episode(
     }
     Replayed {
         states,
-        end_reason: EndReason::Steps,
+        end_reason: EndReason::PlanEnded,
         failed_grasps,
     }
 }
@@ -512,7 +512,7 @@ pub fn replay(
             summary.no_grasp.push(e.id.clone());
             continue;
         }
-        if out.end_reason == EndReason::Drop {
+        if out.end_reason == EndReason::Dropped {
             summary.drops += 1;
         }
         let mut values = Vec::with_capacity(out.states.len() * channels.len());

@@ -242,7 +242,7 @@ fn opening_the_fingers_drops_the_object() {
             hand.object_pose(),
             [hand.actuators[0].theta, hand.actuators[1].theta]
         );
-        assert_eq!(reason, EndReason::Drop, "{}", object.name);
+        assert_eq!(reason, EndReason::Dropped, "{}", object.name);
         assert_eq!(reason.as_str(), "drop");
         assert!(n < 81, "{}", object.name);
         // The drop state carries no action.

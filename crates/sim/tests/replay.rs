@@ -388,4 +388,19 @@ fn the_servo_gain_is_identified_from_the_lag_per_load() {
     let a = Actuator::new(&fitted.actuator);
     let sim = 1.0 / (fitted.actuator.stall_torque * a.kp());
     assert!((sim - per).abs() < 1e-9, "{sim}");
+    // `measure` sets the same gain, with the sensor noise of the recording
+    let (measured_cfg, m) = proprio_sim::calibrate::measure(&cfg, &ds, &cols, 100).unwrap();
+    assert!((m.lag_per_torque - per).abs() < 1e-9, "{m:?}");
+    assert_eq!(m.position_p_gain, fitted.actuator.position_p_gain);
+    assert_eq!(
+        measured_cfg.actuator.position_p_gain,
+        fitted.actuator.position_p_gain
+    );
+    assert_eq!(
+        (
+            measured_cfg.sensor.current_noise_counts,
+            measured_cfg.sensor.position_noise_counts
+        ),
+        (m.current_noise_counts, m.position_noise_counts)
+    );
 }

@@ -5,7 +5,7 @@
 //!
 //! * [`virtual_servo`]: servos answering on a pseudo-terminal from their control tables, with
 //!   fault injection (corrupt CRC, dropped replies, missing servo, hardware error bits); their
-//!   packets are [`proprio_hand::protocol`]'s, their registers [`proprio_hand::servo`]'s.
+//!   packets are [`proprio_hand::packet`]'s, their registers [`proprio_hand::servo`]'s.
 //! * [`virtual_hand`]: the same responder with the physics simulator (`proprio-sim`) moving
 //!   the two servos in real time and an object between the fingers, re-placed after every
 //!   drop (`proprio virtual-hand`).

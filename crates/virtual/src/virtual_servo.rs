@@ -3,7 +3,7 @@
 //! port without hardware.
 //!
 //! A responder thread reads instruction packets from the pty's master side, checks their CRC
-//! ([`proprio_hand::protocol`], written from the e-manual independently of `dynamixel2`), keeps a
+//! ([`proprio_hand::packet`], written from the e-manual independently of `dynamixel2`), keeps a
 //! control table per servo (XM430 layout: model, operating mode, current limit, torque enable,
 //! hardware error status, goal and present position and current), and answers with status
 //! packets: ping (also broadcast), read, write, reg write and action, sync read, fast sync read,
@@ -29,7 +29,7 @@ use std::time::Duration;
 
 use serial2::SerialPort;
 
-use proprio_hand::protocol::{self, inst, status_error, Parsed, BROADCAST_ID};
+use proprio_hand::packet::{self, inst, status_error, Parsed, BROADCAST_ID};
 use proprio_hand::servo::{addr, HardwareErrors, ServoModel};
 
 /// One virtual servo's control table and motion.
@@ -292,7 +292,7 @@ impl State {
         self.servos.get_mut(&id).map(|s| s.write(a, data))
     }
 
-    pub(crate) fn handle(&mut self, p: protocol::Packet) -> Vec<u8> {
+    pub(crate) fn handle(&mut self, p: packet::Packet) -> Vec<u8> {
         if self.log.len() >= LOG_CAP {
             self.log.drain(..LOG_CAP / 2);
         }
@@ -326,7 +326,7 @@ impl State {
                     let s = &self.servos[&id];
                     let mut params = s.memory[0..2].to_vec();
                     params.push(s.memory[addr::FIRMWARE_VERSION as usize]);
-                    let pk = protocol::status(id, s.error_byte(), &params);
+                    let pk = packet::status(id, s.error_byte(), &params);
                     self.emit(pk, &mut out);
                 }
             }
@@ -335,14 +335,14 @@ impl State {
                 let s = &self.servos[&id];
                 let pk = match (u16_at(0), u16_at(2)) {
                     (Some(a), Some(n)) if a as usize + n as usize <= addr::TABLE_SIZE => {
-                        protocol::status(
+                        packet::status(
                             id,
                             s.error_byte(),
                             &s.memory[a as usize..a as usize + n as usize],
                         )
                     }
-                    (Some(_), Some(_)) => protocol::status(id, status_error::ACCESS, &[]),
-                    _ => protocol::status(id, status_error::DATA_LENGTH, &[]),
+                    (Some(_), Some(_)) => packet::status(id, status_error::ACCESS, &[]),
+                    _ => packet::status(id, status_error::DATA_LENGTH, &[]),
                 };
                 if self.answers(id, inst::READ) {
                     self.emit(pk, &mut out);
@@ -351,7 +351,7 @@ impl State {
             inst::WRITE | inst::REG_WRITE => {
                 let Some(a) = u16_at(0) else {
                     if p.id != BROADCAST_ID && self.answers(p.id, p.instruction) {
-                        let pk = protocol::status(p.id, status_error::DATA_LENGTH, &[]);
+                        let pk = packet::status(p.id, status_error::DATA_LENGTH, &[]);
                         self.emit(pk, &mut out);
                     }
                     return out;
@@ -365,7 +365,7 @@ impl State {
                     };
                     let e = code | self.servos[&id].error_byte();
                     if p.id != BROADCAST_ID && self.answers(id, p.instruction) {
-                        let pk = protocol::status(id, e, &[]);
+                        let pk = packet::status(id, e, &[]);
                         self.emit(pk, &mut out);
                     }
                 }
@@ -377,7 +377,7 @@ impl State {
                     }
                     if p.id != BROADCAST_ID && self.answers(id, inst::ACTION) {
                         let e = self.servos[&id].error_byte();
-                        let pk = protocol::status(id, e, &[]);
+                        let pk = packet::status(id, e, &[]);
                         self.emit(pk, &mut out);
                     }
                 }
@@ -388,7 +388,7 @@ impl State {
                     for &id in &p.params[4..] {
                         if let Some(s) = self.servos.get(&id) {
                             if a + n <= addr::TABLE_SIZE && self.answers(id, inst::SYNC_READ) {
-                                let pk = protocol::status(id, s.error_byte(), &s.memory[a..a + n]);
+                                let pk = packet::status(id, s.error_byte(), &s.memory[a..a + n]);
                                 self.emit(pk, &mut out);
                             }
                         }
@@ -412,7 +412,7 @@ impl State {
                     {
                         let k = want.len();
                         let len = (1 + k * (n + 4)) as u16;
-                        let mut pk = protocol::HEADER.to_vec();
+                        let mut pk = packet::HEADER.to_vec();
                         pk.push(BROADCAST_ID);
                         pk.extend_from_slice(&len.to_le_bytes());
                         pk.push(inst::STATUS);
@@ -422,11 +422,11 @@ impl State {
                             pk.push(*id);
                             pk.extend_from_slice(&s.memory[a..a + n]);
                             if j + 1 < k {
-                                let crc = protocol::crc16(0, &pk);
+                                let crc = packet::crc16(0, &pk);
                                 pk.extend_from_slice(&crc.to_le_bytes());
                             }
                         }
-                        let crc = protocol::crc16(0, &pk);
+                        let crc = packet::crc16(0, &pk);
                         pk.extend_from_slice(&crc.to_le_bytes());
                         self.emit(pk, &mut out);
                     }
@@ -442,7 +442,7 @@ impl State {
                     let n = u16::from_le_bytes([item[3], item[4]]) as usize;
                     if let Some(s) = self.servos.get(&id) {
                         if a + n <= addr::TABLE_SIZE && self.answers(id, inst::BULK_READ) {
-                            let pk = protocol::status(id, s.error_byte(), &s.memory[a..a + n]);
+                            let pk = packet::status(id, s.error_byte(), &s.memory[a..a + n]);
                             self.emit(pk, &mut out);
                         }
                     }
@@ -476,13 +476,13 @@ impl State {
                 s.memory[addr::HARDWARE_ERROR_STATUS as usize] = 0;
                 s.memory[addr::TORQUE_ENABLE as usize] = 0;
                 if self.answers(p.id, inst::REBOOT) {
-                    let pk = protocol::status(p.id, 0, &[]);
+                    let pk = packet::status(p.id, 0, &[]);
                     self.emit(pk, &mut out);
                 }
             }
             _ => {
                 if p.id != BROADCAST_ID {
-                    let pk = protocol::status(p.id, status_error::INSTRUCTION, &[]);
+                    let pk = packet::status(p.id, status_error::INSTRUCTION, &[]);
                     self.emit(pk, &mut out);
                 }
             }
@@ -620,7 +620,7 @@ fn respond(mut port: SerialPort, state: Arc<Mutex<State>>, stop: Arc<AtomicBool>
             }
         }
         loop {
-            match protocol::parse(&buf) {
+            match packet::parse(&buf) {
                 Parsed::Incomplete => break,
                 Parsed::Garbage(n) => {
                     buf.drain(..n);

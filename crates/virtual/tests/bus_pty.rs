@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use proprio_hand::protocol::inst;
+use proprio_hand::packet::inst;
 use proprio_hand::servo::{addr, counts_to_rad};
 use proprio_hand::{
     Bus, BusConfig, DxlBus, Hand, HandConfig, HandError, HardwareErrors, ServoHand, ServoModel,

@@ -6,10 +6,14 @@
 //! * UEA/UCR `.ts` ([`read_ts`]): the public time-series classification benchmarks.
 //! * Parquet ([`read_parquet`], [`write_parquet`]): the native, pandas-readable format, which
 //!   restores a dataset exactly; Parquet tables from elsewhere are read like CSV.
+//! * ROS 2 bags, MCAP storage ([`rosbag::read_bag`], behind the `rosbag` feature):
+//!   `sensor_msgs/JointState` or the OpenHand node's `/gripper/pos` and `/gripper/load`.
 
 mod assemble;
 mod csv;
 mod parquet;
+#[cfg(feature = "rosbag")]
+pub mod rosbag;
 mod ts;
 
 use std::fmt;
@@ -20,6 +24,8 @@ use crate::{DataError, Dataset};
 
 pub use self::csv::{read_csv, read_csv_from, CsvStateStream};
 pub use self::parquet::{read_parquet, write_parquet, FORMAT_VERSION, METADATA_KEY};
+#[cfg(feature = "rosbag")]
+pub use self::rosbag::{is_bag, read_bag, BagOptions};
 pub use self::ts::read_ts;
 
 /// A file format that [`read_dataset`] understands.

@@ -3,8 +3,8 @@
 //! cross-validated by plan on the real recordings replayed on the simulator and on the same
 //! real episodes cut to their replay's length; and a forest trained on every replay is scored
 //! on the real episodes (sim-to-real). Each replay starts from its recording's first pose and
-//! loads and follows its recorded targets (`proprio_sim::replay`), with the simulator's default
-//! configuration.
+//! loads and follows its recorded targets (`proprio_sim::replay`), on the run's simulated hand
+//! (`reproduce --sim-config`; default: the simulator's default configuration).
 
 use std::path::Path;
 

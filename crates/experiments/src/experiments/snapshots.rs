@@ -91,12 +91,7 @@ pub fn summarize(
             )?;
             let frames = proprio_sim::render::frame_steps(view.states.len(), 5);
             let file = format!("snapshot_{obj}_frames.png");
-            proprio_sim::render::render_episode(
-                &proprio_sim::SimConfig::default(),
-                &view,
-                &frames,
-                &figures.join(&file),
-            )?;
+            proprio_sim::render::render_episode(&r.opts.sim, &view, &frames, &figures.join(&file))?;
             rep.figures.push(FigureRef {
                 file: format!("figures/{file}"),
                 caption: format!(

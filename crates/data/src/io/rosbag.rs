@@ -1,4 +1,4 @@
-//! ROS 2 bags (MCAP storage) into a [`Dataset`].
+//! ROS 2 bags (MCAP storage) into a [`Dataset`] (behind the `rosbag` feature).
 //!
 //! Two kinds of recording are understood:
 //!
@@ -11,8 +11,8 @@
 //!   `/gripper/load` at or before it (states before the first load are dropped). Joints are
 //!   named by `joints` if given, else `motor0`, `motor1`, ...
 //!
-//! Channels are named `{joint}.angle` and `{joint}.torque`, as [`crate::hand::channels`] names
-//! the live hand's. Messages are ordered by log time. A bag is one episode, or several when
+//! Channels are named `{joint}.angle` and `{joint}.torque` by [`joint_channels`], as the live
+//! hand's are. Messages are ordered by log time. A bag is one episode, or several when
 //! `gap_s` splits it where consecutive states are further apart than that. Messages must be
 //! CDR-encoded (`message_encoding` `cdr`), as every ROS 2 bag's are.
 //!
@@ -24,10 +24,9 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use proprio_data::{Dataset, Episode};
 use serde::{Deserialize, Serialize};
 
-use crate::hand::channels;
+use crate::{joint_channels, DataError, Dataset, Episode};
 
 /// CDR message definitions (the fields in declaration order, as ROS 2 serializes them).
 pub mod msg {
@@ -121,30 +120,9 @@ impl BagOptions {
     }
 }
 
-/// What can go wrong reading a bag; each names the bag.
-#[derive(Debug, thiserror::Error)]
-pub enum BagError {
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{}: not a readable MCAP file: {source}", path.display())]
-    Mcap {
-        path: PathBuf,
-        #[source]
-        source: mcap::McapError,
-    },
-    #[error("{}: {message}", path.display())]
-    Invalid { path: PathBuf, message: String },
-}
-
-fn invalid(path: &Path, message: impl Into<String>) -> BagError {
-    BagError::Invalid {
-        path: path.to_path_buf(),
-        message: message.into(),
-    }
+/// A bag's problem, naming the bag (errors are [`DataError`]s, as every reader's).
+fn invalid(path: &Path, message: impl Into<String>) -> DataError {
+    DataError::at(path, None, None, message)
 }
 
 /// Whether `path` looks like a bag: a `.mcap` file, or a directory with `metadata.yaml`.
@@ -155,14 +133,11 @@ pub fn is_bag(path: &Path) -> bool {
 }
 
 /// The MCAP files of a bag, in name order.
-fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
+fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, DataError> {
     if !path.is_dir() {
         return Ok(vec![path.to_path_buf()]);
     }
-    let io = |source| BagError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| DataError::io(path, source);
     let mut files: Vec<PathBuf> = std::fs::read_dir(path)
         .map_err(io)?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -190,19 +165,13 @@ struct Raw {
 fn read_messages(
     path: &Path,
     topics: &[&str],
-) -> Result<(Vec<Raw>, BTreeMap<String, String>), BagError> {
+) -> Result<(Vec<Raw>, BTreeMap<String, String>), DataError> {
     let mut out = Vec::new();
     let mut seen = BTreeMap::new();
     for file in mcap_files(path)? {
-        let f = File::open(&file).map_err(|source| BagError::Io {
-            path: file.clone(),
-            source,
-        })?;
+        let f = File::open(&file).map_err(|source| DataError::io(&file, source))?;
         for m in mcap::io::MessageReader::new(BufReader::new(f)) {
-            let m = m.map_err(|source| BagError::Mcap {
-                path: file.clone(),
-                source,
-            })?;
+            let m = m.map_err(|e| invalid(&file, format!("not a readable MCAP file: {e}")))?;
             let schema = m
                 .channel
                 .schema
@@ -226,7 +195,7 @@ fn read_messages(
     Ok((out, seen))
 }
 
-fn check_type(path: &Path, r: &Raw, want: &str) -> Result<(), BagError> {
+fn check_type(path: &Path, r: &Raw, want: &str) -> Result<(), DataError> {
     if r.schema != want {
         return Err(invalid(
             path,
@@ -246,7 +215,7 @@ fn check_type(path: &Path, r: &Raw, want: &str) -> Result<(), BagError> {
 }
 
 /// Reads one bag into a dataset (see the module documentation).
-pub fn read_bag(path: &Path, opts: &BagOptions) -> Result<Dataset, BagError> {
+pub fn read_bag(path: &Path, opts: &BagOptions) -> Result<Dataset, DataError> {
     if opts.label.trim().is_empty() {
         return Err(invalid(path, "a bag needs a label (the object held)"));
     }
@@ -277,7 +246,7 @@ pub fn read_bag(path: &Path, opts: &BagOptions) -> Result<Dataset, BagError> {
     if rows.is_empty() {
         return Err(invalid(path, "no states in the bag"));
     }
-    let chans = channels(&joints);
+    let chans = joint_channels(&joints);
     let n = chans.len();
     // Split at gaps.
     let mut bounds = vec![0];
@@ -319,7 +288,7 @@ pub fn read_bag(path: &Path, opts: &BagOptions) -> Result<Dataset, BagError> {
 
 type States = (Vec<String>, Vec<u64>, Vec<Vec<f64>>);
 
-fn joint_states(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, BagError> {
+fn joint_states(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, DataError> {
     let mut joints = opts.joints.clone();
     let mut times = Vec::new();
     let mut rows = Vec::new();
@@ -389,7 +358,7 @@ fn joint_states(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, 
     Ok((joints, times, rows))
 }
 
-fn gripper(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, BagError> {
+fn gripper(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, DataError> {
     let mut joints = opts.joints.clone();
     let mut times = Vec::new();
     let mut rows = Vec::new();

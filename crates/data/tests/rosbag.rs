@@ -4,8 +4,8 @@
 use std::path::Path;
 use std::process::Command;
 
+use proprio_data::io::rosbag::{is_bag, read_bag, BagOptions};
 use proprio_data::Role;
-use proprio_hand::rosbag::{is_bag, read_bag, BagOptions};
 use serde_json::Value;
 
 /// Runs make_bags.py into `out`; `None` (after a note) when rosbags is missing outside CI.
