@@ -455,8 +455,10 @@ impl PlanRun {
 /// action (the plan's, with closing withheld above the load limit and goals kept within the
 /// excursion limit), records the state with that action, calls `on_step` (which may stop the
 /// loop), and commands the new goals. A plan of n actions gives n + 1 states; the last state
-/// (or the one where the loop stopped) carries action 0. Faults end the loop with the states so
-/// far; the hand is not released here.
+/// and the one where a drop stopped the loop carry action 0; where `on_step` stopped it, the
+/// state keeps the action `on_step` saw (never commanded). The saved rows are always exactly
+/// the rows `on_step` was given. Faults end the loop with the states so far; the hand is not
+/// released here.
 pub fn run_plan<H: Hand + ?Sized>(
     hand: &mut H,
     grasp: &Grasp,
@@ -527,11 +529,6 @@ pub fn run_plan<H: Hand + ?Sized>(
                 action[j] = 0.0;
             }
         }
-        out.rows.extend_from_slice(&state.angles);
-        out.rows.extend_from_slice(&state.torques);
-        out.rows.extend_from_slice(&action);
-        let row_start = out.rows.len() - n_channels;
-        let flow = on_step(t, &state, &out.rows[row_start..]);
         if let Some(d) = cfg.drop {
             if state.torques.iter().all(|&l| l.abs() < d.load) {
                 low_steps += 1;
@@ -539,19 +536,27 @@ pub fn run_plan<H: Hand + ?Sized>(
                 low_steps = 0;
             }
         }
+        // Stops the loop decides from the state alone are known before `on_step`, so the row
+        // it sees (and a recognizer reads) already carries no action, as the saved row does.
+        let dropped = cfg.drop.is_some_and(|d| low_steps >= d.steps);
+        if dropped {
+            action.iter_mut().for_each(|a| *a = 0.0);
+        }
+        out.rows.extend_from_slice(&state.angles);
+        out.rows.extend_from_slice(&state.torques);
+        out.rows.extend_from_slice(&action);
+        let row_start = out.rows.len() - n_channels;
+        let flow = on_step(t, &state, &out.rows[row_start..]);
         let stop_as = match flow {
+            // A stop of `on_step` (certain, a fault of the recognizer) keeps the row as
+            // `on_step` saw it: its action was decided but never commanded, and the saved
+            // episode is exactly what the recognizer read.
             Flow::Stop(r) => Some(r),
-            Flow::Continue if cfg.drop.is_some_and(|d| low_steps >= d.steps) => {
-                Some(EndReason::Dropped)
-            }
+            Flow::Continue if dropped => Some(EndReason::Dropped),
             Flow::Continue if t == plan.len() => Some(EndReason::PlanEnded),
             Flow::Continue => None,
         };
         if let Some(r) = stop_as {
-            // The state where the loop stopped carries no action.
-            for v in &mut out.rows[row_start + 2 * n_joints..] {
-                *v = 0.0;
-            }
             timer.work.push(start.elapsed().as_secs_f64() * 1e3);
             out.end = r;
             break;
@@ -596,5 +601,91 @@ mod tests {
         let signal = vec![Channel::new("x", Role::Signal)];
         let e = map_channels(&signal, &s).unwrap_err().to_string();
         assert!(e.contains("`x`") && e.contains("motor1.angle"), "{e}");
+    }
+
+    /// A hand that reports scripted torques and accepts every command.
+    struct Scripted {
+        joints: Vec<String>,
+        torques: Vec<[f64; 2]>,
+        t: usize,
+    }
+
+    impl Hand for Scripted {
+        fn joint_names(&self) -> &[String] {
+            &self.joints
+        }
+        fn read_state(&mut self) -> Result<HandState, HandError> {
+            let k = self.t.min(self.torques.len() - 1);
+            self.t += 1;
+            Ok(HandState {
+                angles: vec![0.1 * k as f64, -0.1 * k as f64],
+                torques: self.torques[k].to_vec(),
+                raw_positions: vec![0, 0],
+                raw_currents: vec![0, 0],
+            })
+        }
+        fn command_angles(&mut self, _: &[f64]) -> Result<(), HandError> {
+            Ok(())
+        }
+        fn enable(&mut self) -> Result<(), HandError> {
+            Ok(())
+        }
+        fn stop(&mut self) -> Result<(), HandError> {
+            Ok(())
+        }
+    }
+
+    /// Live equals offline: the rows saved are exactly the rows `on_step` (the recognizer) saw,
+    /// actions included, when `on_step` stops the loop early and when a drop does.
+    #[test]
+    fn saved_rows_are_the_rows_on_step_saw() {
+        let plan = vec![[0.01, -0.01]; 10];
+        let grasp = Grasp {
+            open: vec![0.0, 0.0],
+            goals: vec![0.0, 0.0],
+            loads: vec![0.3, 0.3],
+            duration: Duration::ZERO,
+        };
+        let cfg = LoopConfig {
+            period: Duration::from_millis(1),
+            safety: Safety::default(),
+            drop: Some(DropDetect {
+                load: 0.05,
+                steps: 2,
+            }),
+        };
+        let stop = AtomicBool::new(false);
+        // Certain at step 4 (on_step stops); then a drop: loads vanish from step 3 on.
+        for (torques, stop_at, end) in [
+            (vec![[0.3, 0.3]; 20], Some(4), EndReason::Certain),
+            (
+                vec![[0.3, 0.3], [0.3, 0.3], [0.3, 0.3], [0.0, 0.0]],
+                None,
+                EndReason::Dropped,
+            ),
+        ] {
+            let mut hand = Scripted {
+                joints: vec!["a".into(), "b".into()],
+                torques,
+                t: 0,
+            };
+            let mut seen: Vec<f64> = Vec::new();
+            let run = run_plan(&mut hand, &grasp, &plan, &cfg, &stop, &mut |t, _, row| {
+                seen.extend_from_slice(row);
+                if Some(t) == stop_at {
+                    Flow::Stop(EndReason::Certain)
+                } else {
+                    Flow::Continue
+                }
+            });
+            assert_eq!(run.end, end);
+            assert_eq!(run.rows, seen, "{end:?}");
+            let last = &run.rows[run.rows.len() - 6..];
+            match end {
+                // The action decided at the certain state stays, as the recognizer saw it.
+                EndReason::Certain => assert_eq!(&last[4..], &[0.01, -0.01]),
+                _ => assert_eq!(&last[4..], &[0.0, 0.0]),
+            }
+        }
     }
 }
