@@ -88,8 +88,9 @@ fn torque_on(v: &VirtualHand, id: u8) -> bool {
     v.servos().with_servo(id, |s| s.torque_enabled())
 }
 
-/// Whether every servo still on the bus has its torque off, within 0.5 s (torque off is a sync
-/// write, which has no reply: the responder handles it a moment after the client returns).
+/// Whether every servo still on the bus has its torque off, within 5 s (torque off is a sync
+/// write, which has no reply: the responder handles it a moment after the client returns; on
+/// 2 cores with the whole suite running beside it, 0.5 s was once not enough).
 fn all_off(v: &VirtualHand) -> bool {
     let t0 = Instant::now();
     loop {
@@ -101,7 +102,7 @@ fn all_off(v: &VirtualHand) -> bool {
             }
             None => true,
         });
-        if off || t0.elapsed() > Duration::from_millis(500) {
+        if off || t0.elapsed() > Duration::from_secs(5) {
             return off;
         }
         std::thread::sleep(Duration::from_millis(10));
