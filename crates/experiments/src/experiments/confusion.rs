@@ -5,14 +5,14 @@ use std::path::Path;
 use anyhow::Result;
 use proprio_plot::Heatmap;
 
-use super::{record, Experiment};
+use super::{main_unit, record, Experiment};
 use crate::protocol::Protocol;
 use crate::report::{ExperimentReport, FigureRef, Table};
-use crate::run::{Features, Runner, Unit};
+use crate::run::{Runner, Unit};
 use crate::score;
 
 pub fn units(p: &Protocol) -> Vec<Unit> {
-    vec![Unit::sim(p.main_model, Features::TorquesAngles, 100)]
+    vec![main_unit(p, 100)]
 }
 
 pub fn summarize(
@@ -21,7 +21,7 @@ pub fn summarize(
     figures: &Path,
     rep: &mut ExperimentReport,
 ) -> Result<()> {
-    let u = Unit::sim(p.main_model, Features::TorquesAngles, 100);
+    let u = main_unit(p, 100);
     let s = r.scores(&u)?;
     let c = score::confusion(&s.test, &s.classes);
     let file = "confusion.png";

@@ -282,6 +282,12 @@ pub(crate) fn by_category<'a>(
     }
 }
 
+/// The main model (paper: TCN) on torques and angles at window `w`, trained on the whole
+/// simulated training set: the unit of experiments 2, 7, 8 and 9.
+pub(crate) fn main_unit(p: &Protocol, w: usize) -> Unit {
+    Unit::sim(p.main_model, crate::run::Features::TorquesAngles, w)
+}
+
 /// Single-inference success on the simulated test set.
 pub(crate) fn single_test(s: &UnitScores) -> f64 {
     let ok = by_class(&s.classes);

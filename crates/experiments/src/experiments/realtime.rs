@@ -6,17 +6,17 @@ use std::path::Path;
 use anyhow::Result;
 use proprio_plot::{LineChart, Series};
 
-use super::{by_category, by_class, categories, record, Experiment};
+use super::{by_category, by_class, categories, main_unit, record, Experiment};
 use crate::paper;
 use crate::protocol::Protocol;
 use crate::report::{ExperimentReport, FigureRef, Table};
-use crate::run::{Features, Runner, Unit};
+use crate::run::{Runner, Unit};
 use crate::score;
 
 pub fn units(p: &Protocol) -> Vec<Unit> {
     p.realtime_windows
         .iter()
-        .map(|&w| Unit::sim(p.main_model, Features::TorquesAngles, w))
+        .map(|&w| main_unit(p, w))
         .collect()
 }
 
@@ -51,7 +51,7 @@ pub fn summarize(
             &["w", "first inference at step", "first inference", "end of episode", "best"],
         );
         for &w in &p.realtime_windows {
-            let u = Unit::sim(p.main_model, Features::TorquesAngles, w);
+            let u = main_unit(p, w);
             let s = r.scores(&u)?;
             let n = s.classes.len();
             let curve = if generalization {

@@ -6,18 +6,18 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use proprio_plot::{LineChart, Series};
 
-use super::{record, Experiment, VOTE_W};
+use super::{main_unit, record, Experiment, VOTE_W};
 use crate::paper;
 use crate::protocol::Protocol;
 use crate::report::{ExperimentReport, FigureRef, Table};
-use crate::run::{Features, Runner, Unit};
+use crate::run::{Runner, Unit};
 use crate::score;
 
 /// Objects of the paper's snapshot figures (the soda can becomes the circle).
 const SNAPSHOT_OBJECTS: [&str; 3] = ["hexagon", "duck", "circle"];
 
 pub fn units(p: &Protocol) -> Vec<Unit> {
-    vec![Unit::sim(p.main_model, Features::TorquesAngles, VOTE_W)]
+    vec![main_unit(p, VOTE_W)]
 }
 
 pub fn summarize(
@@ -26,7 +26,7 @@ pub fn summarize(
     figures: &Path,
     rep: &mut ExperimentReport,
 ) -> Result<()> {
-    let u = Unit::sim(p.main_model, Features::TorquesAngles, VOTE_W);
+    let u = main_unit(p, VOTE_W);
     let s = r.scores(&u)?;
     let n = s.classes.len();
     let mut t = Table::new(

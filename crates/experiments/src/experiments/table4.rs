@@ -8,15 +8,15 @@ use anyhow::{Context, Result};
 use proprio_plot::{LineChart, Series};
 use proprio_recognition::EpisodeScores;
 
-use super::{by_category, categories, record, Experiment, VOTE_T, VOTE_W};
+use super::{by_category, categories, main_unit, record, Experiment, VOTE_T, VOTE_W};
 use crate::paper;
 use crate::protocol::Protocol;
 use crate::report::{ExperimentReport, FigureRef, Table};
-use crate::run::{Features, Runner, Unit};
+use crate::run::{Runner, Unit};
 use crate::score;
 
 pub fn units(p: &Protocol) -> Vec<Unit> {
-    vec![Unit::sim(p.main_model, Features::TorquesAngles, VOTE_W)]
+    vec![main_unit(p, VOTE_W)]
 }
 
 /// The size (percent of the training object) in a generalization object's name, e.g. `circular-32`.
@@ -31,7 +31,7 @@ pub fn summarize(
     rep: &mut ExperimentReport,
 ) -> Result<()> {
     let cats = categories();
-    let u = Unit::sim(p.main_model, Features::TorquesAngles, VOTE_W);
+    let u = main_unit(p, VOTE_W);
     let s = r.scores(&u)?;
     let n = s.classes.len();
     let ok = by_category(&s.classes, &cats);
