@@ -602,3 +602,22 @@ fn reproduce_names_a_bad_sim_config() {
     );
     assert!(!dir.path().join("r").exists(), "nothing written");
 }
+
+#[test]
+fn reproduce_refuses_a_bad_protocol_before_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let o = run(&[
+        "reproduce",
+        "--quick",
+        "--only",
+        "table1",
+        "--real-stride",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("real_stride"), "{}", stderr(&o));
+    assert!(!out.exists(), "nothing written");
+}

@@ -65,6 +65,8 @@ pub fn reproduce(opts: Options, experiments: &[Experiment]) -> Result<Summary> {
     let mut list = experiments.to_vec();
     list.sort();
     list.dedup();
+    // Refuse a bad protocol before anything is written.
+    opts.protocol.validate()?;
     let out = opts.out.clone();
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).with_context(|| format!("creating {}", figures.display()))?;
