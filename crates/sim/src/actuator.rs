@@ -8,6 +8,11 @@
 //! line), capped by the current limit `|τ| ≤ K_τ·I_lim`; the output shaft with the reflected
 //! rotor inertia `J` obeys `J·ω̇ = τ − τ_load`. Under load the present position therefore lags the
 //! goal by about `τ_load / (τ_stall·Kp)`. Present current is `τ / K_τ`, `K_τ = τ_stall/I_stall`.
+//!
+//! The gearbox adds Coulomb friction `F = F₀ + c·|τ_load|` at the output (stick-slip): the shaft
+//! stays still while `|τ − τ_load|` is within `F`, and slides against `F` beyond it. So a held
+//! shaft's present current is the position loop's, set by its error, anywhere within
+//! `τ_load ± F`: high while closing, low while opening, as on the real servos.
 
 use std::f64::consts::TAU;
 
@@ -75,6 +80,8 @@ pub struct Actuator {
     torque_limit: f64,
     velocity_limit: f64,
     inertia: f64,
+    friction: f64,
+    friction_load: f64,
 }
 
 impl Actuator {
@@ -92,6 +99,8 @@ impl Actuator {
             torque_limit: kt * a.current_limit,
             velocity_limit: a.velocity_limit,
             inertia: a.rotor_inertia,
+            friction: a.gear_friction,
+            friction_load: a.gear_friction_load,
         }
     }
 
@@ -105,17 +114,43 @@ impl Actuator {
         let dv = self.velocity_limit * dt;
         self.profile += (self.goal - self.profile).clamp(-dv, dv);
         let u = (self.kp * (self.profile - self.theta)).clamp(-1.0, 1.0);
-        let b = self.stall_torque / self.no_load_speed; // back-EMF damping, implicit
-        let mut omega = (self.inertia * self.omega + dt * (self.stall_torque * u - load))
-            / (self.inertia + dt * b);
-        let mut tau = self.stall_torque * u - b * omega;
-        if tau.abs() > self.torque_limit {
-            tau = self.torque_limit.copysign(tau);
-            omega = self.omega + dt * (tau - load) / self.inertia;
+        let drive = self.stall_torque * u;
+        let friction = self.friction + self.friction_load * load.abs();
+        if friction > 0.0 {
+            // The friction that would stop the shaft within this step: the shaft sticks if the
+            // gearbox can give it.
+            let held = drive.clamp(-self.torque_limit, self.torque_limit);
+            let needed = held - load + self.inertia * self.omega / dt;
+            if needed.abs() <= friction {
+                self.omega = 0.0;
+                self.torque = held;
+                return;
+            }
+            let (omega, tau) = self.slide(dt, drive, load + friction.copysign(needed));
+            // Friction stops a shaft, it never turns it back within a step.
+            self.omega = if omega * needed < 0.0 { 0.0 } else { omega };
+            self.theta += self.omega * dt;
+            self.torque = tau;
+            return;
         }
+        let (omega, tau) = self.slide(dt, drive, load);
         self.omega = omega;
         self.theta += omega * dt;
         self.torque = tau;
+    }
+
+    /// The shaft's new speed and the motor torque, moving against `resist` (load and
+    /// friction): back-EMF damping implicit, the torque capped at the current limit.
+    fn slide(&self, dt: f64, drive: f64, resist: f64) -> (f64, f64) {
+        let b = self.stall_torque / self.no_load_speed; // back-EMF damping, implicit
+        let mut omega =
+            (self.inertia * self.omega + dt * (drive - resist)) / (self.inertia + dt * b);
+        let mut tau = drive - b * omega;
+        if tau.abs() > self.torque_limit {
+            tau = self.torque_limit.copysign(tau);
+            omega = self.omega + dt * (tau - resist) / self.inertia;
+        }
+        (omega, tau)
     }
 }
 
@@ -156,5 +191,50 @@ mod tests {
             "lag {lag} vs {expect}"
         );
         assert!((a.torque - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn gear_friction_holds_the_shaft_and_the_current_follows_the_position_error() {
+        let mut cfg = SimConfig::default();
+        cfg.actuator.gear_friction = 0.2;
+        let mut a = Actuator::new(&cfg.actuator);
+        // Hold a 0.3 N·m load: the shaft settles where the drive is within the friction band.
+        a.goal = 0.1;
+        for _ in 0..5000 {
+            a.step(0.001, 0.3);
+        }
+        let closing = a.torque;
+        assert!(a.omega.abs() < 1e-9, "at rest: {}", a.omega);
+        assert!(
+            (closing - 0.5).abs() < 0.02,
+            "closing: motor gives load + friction, {closing}"
+        );
+        // Opening a little: the load back-drives the shaft until the drive is load − friction.
+        a.goal -= 0.1;
+        for _ in 0..5000 {
+            a.step(0.001, 0.3);
+        }
+        assert!(
+            (a.torque - 0.1).abs() < 0.02,
+            "opening: load − friction, {}",
+            a.torque
+        );
+        // Within the band the shaft does not move at all: a small goal change only changes the
+        // current.
+        let theta = a.theta;
+        a.goal += 0.01;
+        for _ in 0..1000 {
+            a.step(0.001, 0.3);
+        }
+        assert_eq!(a.theta, theta);
+        assert!(a.torque > 0.1 + 0.01);
+    }
+
+    #[test]
+    fn no_gear_friction_is_the_frictionless_servo() {
+        // With F = 0 the friction path is skipped, so defaults move no number.
+        let cfg = SimConfig::default();
+        assert_eq!(cfg.actuator.gear_friction, 0.0);
+        assert_eq!(cfg.actuator.gear_friction_load, 0.0);
     }
 }

@@ -53,9 +53,9 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
 }
 
 /// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
-/// routing friction among them) and those the contact physics needs (pad friction, contact
+/// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
 /// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
-pub const PARAMETERS: [Parameter; 14] = [
+pub const PARAMETERS: [Parameter; 16] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
     p("tendon.routing_friction", 0.0, 1.5, false),
@@ -66,6 +66,8 @@ pub const PARAMETERS: [Parameter; 14] = [
     p("finger.spring_preload", 0.0, 1.0, false),
     p("finger.pad_friction", 0.3, 2.0, false),
     p("finger.joint_friction", 0.0003, 0.03, true),
+    p("actuator.gear_friction", 0.0, 0.4, false),
+    p("actuator.gear_friction_load", 0.0, 0.9, false),
     p("sim.contact_frequency", 50.0, 5000.0, true),
     p("hand.base_separation", 0.055, 0.085, false),
     p("replay.camera_dx", -0.01, 0.01, false),

@@ -92,6 +92,10 @@ pub struct ActuatorSection {
     pub current_limit: f64,
     pub velocity_limit: f64,
     pub rotor_inertia: f64,
+    /// Coulomb friction of the gearbox at the output shaft (N·m), constant part.
+    pub gear_friction: f64,
+    /// Gearbox friction per N·m of load torque (the gear mesh's load-dependent loss).
+    pub gear_friction_load: f64,
     pub counts_per_turn: u32,
     pub current_per_count: f64,
     pub normalized_travel: f64,
@@ -297,6 +301,16 @@ impl SimConfig {
         for (k, v) in pos {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(SimError::Config(format!("{k} must be positive, got {v}")));
+            }
+        }
+        for (k, v) in [
+            ("actuator.gear_friction", self.actuator.gear_friction),
+            ("actuator.gear_friction_load", self.actuator.gear_friction_load),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(SimError::Config(format!(
+                    "{k} must be zero or positive, got {v}"
+                )));
             }
         }
         if !(self.replay.min_interval > 0.0 && self.replay.max_interval >= self.replay.min_interval)

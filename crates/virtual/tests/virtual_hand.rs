@@ -23,6 +23,14 @@ use proprio_virtual::{FaultPlan, VirtualHand, VirtualHandConfig};
 
 const SPEED: f64 = 2.0;
 
+/// One virtual hand at a time: each simulates at twice real time, and the tests of this file,
+/// run in parallel on 2 cores, fell behind (a slow live episode was taken for the other object
+/// about one run in five). The CLI's hand tests take the same kind of lock.
+fn one_hand_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn scaled(d: Duration) -> Duration {
     d.div_f64(SPEED)
 }
@@ -111,6 +119,7 @@ fn all_off(v: &VirtualHand) -> bool {
 
 #[test]
 fn servos_follow_the_simulated_fingers() {
+    let _one = one_hand_at_a_time();
     let v = virtual_hand("cyl30", 1, FaultPlan::default());
     let mut hand = connect(&v);
     let s = hand.read_state().unwrap();
@@ -215,6 +224,7 @@ fn centred() -> proprio_sim::SimConfig {
 
 #[test]
 fn live_recognizes_the_object_in_the_virtual_hand() {
+    let _one = one_hand_at_a_time();
     let t0 = Instant::now();
     // Two round objects (yaw does not matter): 11.5 mm and 50 mm across.
     let objects = ["circular-32", "circular-140"];
@@ -286,6 +296,7 @@ fn live_recognizes_the_object_in_the_virtual_hand() {
 
 #[test]
 fn record_appends_episodes_and_an_interruption_keeps_them() {
+    let _one = one_hand_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rec.parquet");
     let v = virtual_hand("cyl30", 2, FaultPlan::default());
@@ -392,6 +403,7 @@ fn plan_until_fault(v: &VirtualHand, hand: &mut ServoHand<DxlBus>) -> (SessionEr
 
 #[test]
 fn faults_are_retried_or_stop_the_hand_with_torque_off() {
+    let _one = one_hand_at_a_time();
     // Lost and corrupt replies (2 % each) are retried (5 times: a sync read fails for good
     // once in 10^7): a whole episode completes.
     let v = virtual_hand("cyl30", 3, "corrupt=0.02,drop=0.02".parse().unwrap());
@@ -444,6 +456,7 @@ fn faults_are_retried_or_stop_the_hand_with_torque_off() {
 
 #[test]
 fn a_load_above_the_limit_stops_pulling() {
+    let _one = one_hand_at_a_time();
     let v = virtual_hand("cyl30", 6, FaultPlan::default());
     let mut hand = connect(&v);
     let stop = AtomicBool::new(false);
@@ -491,6 +504,7 @@ fn a_load_above_the_limit_stops_pulling() {
 
 #[test]
 fn a_grasp_that_never_reaches_the_load_is_no_grasp() {
+    let _one = one_hand_at_a_time();
     // An empty hand: the fingers close (they load up only once fully flexed, later than this).
     let v = virtual_hand("none", 0, FaultPlan::default());
     let mut hand = connect(&v);
