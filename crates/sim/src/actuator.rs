@@ -174,7 +174,10 @@ mod tests {
 
     #[test]
     fn lags_under_load_and_tracks_free() {
-        let cfg = SimConfig::default();
+        // The frictionless servo: its lag is the load over the position loop's stiffness.
+        let mut cfg = SimConfig::default();
+        cfg.actuator.gear_friction = 0.0;
+        cfg.actuator.gear_friction_load = 0.0;
         let mut a = Actuator::new(&cfg.actuator);
         a.goal = 0.5;
         for _ in 0..5000 {
@@ -228,13 +231,5 @@ mod tests {
         }
         assert_eq!(a.theta, theta);
         assert!(a.torque > 0.1 + 0.01);
-    }
-
-    #[test]
-    fn no_gear_friction_is_the_frictionless_servo() {
-        // With F = 0 the friction path is skipped, so defaults move no number.
-        let cfg = SimConfig::default();
-        assert_eq!(cfg.actuator.gear_friction, 0.0);
-        assert_eq!(cfg.actuator.gear_friction_load, 0.0);
     }
 }

@@ -9,6 +9,8 @@ use crate::SimError;
 
 /// The embedded default configuration, with the source of every value.
 pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
+/// The hand before its fit to the recordings, as overrides of the defaults ([`SimConfig::unfitted`]).
+pub const UNFITTED_TOML: &str = include_str!("../config/unfitted.toml");
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -172,6 +174,9 @@ pub struct ReplaySection {
     /// interval is clamped to this range (s), so a stalled recorder cannot stall the replay.
     pub min_interval: f64,
     pub max_interval: f64,
+    /// States read after the first one while the servos still hold the grasp's goal: the
+    /// recorder's first target reaches them late.
+    pub grasp_goal_states: usize,
 }
 
 impl ReplaySection {
@@ -266,6 +271,17 @@ impl SimConfig {
             .map_err(|e: toml::de::Error| SimError::Config(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The hand before its fit to the recordings (`config/unfitted.toml`: no gearbox or
+    /// routing friction, the earlier springs, tendon and servo gain), with `extra` (TOML) over
+    /// it: for checks of the model's equations and for tests that must not move with a refit.
+    pub fn unfitted(extra: &str) -> Result<Self, SimError> {
+        let mut over: toml::Value = toml::from_str(UNFITTED_TOML).expect("unfitted parses");
+        let extra: toml::Value =
+            toml::from_str(extra).map_err(|e| SimError::Config(e.to_string()))?;
+        merge(&mut over, extra);
+        Self::from_toml_overrides(&toml::to_string(&over).expect("TOML serializes"))
     }
 
     /// Loads a user file (TOML) over the defaults.

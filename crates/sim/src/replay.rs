@@ -313,8 +313,10 @@ pub fn replay_episode(
                 };
             }
         }
-        for i in 0..2 {
-            hand.actuators[i].goal = regs.normalized_to_rad(rec.targets[t][i] - offset[i]);
+        if t >= cfg.replay.grasp_goal_states {
+            for i in 0..2 {
+                hand.actuators[i].goal = regs.normalized_to_rad(rec.targets[t][i] - offset[i]);
+            }
         }
         if trace {
             let (a, b) = (&hand.actuators[0], &hand.actuators[1]);

@@ -5,6 +5,14 @@ use proprio_sim::hand::{object_shape, Hand};
 use proprio_sim::*;
 use rand::SeedableRng;
 
+/// The hand these identities are checked on (`config/unfitted.toml`): the analytic results
+/// leave out the gearbox's and the routing's friction (each moves the equilibrium anywhere
+/// within its band), and the checks are of the model's equations, so they pin its numbers
+/// rather than follow the fitted defaults.
+fn unfitted(extra: &str) -> SimConfig {
+    SimConfig::unfitted(extra).unwrap()
+}
+
 /// Static equilibrium of a free finger (no gravity, no contact): with spool angle θ = g − r_s·T /
 /// (τ_stall·Kp) (position loop lag), tendon stretch T/k = r_s·θ − r₁·Δq₁ − r₂·Δq₂, and each joint
 /// off its stop balancing spring and tendon: k_j·(Δq_j + preload) = r_j·T. Solved for T, with a
@@ -56,10 +64,9 @@ fn free_finger_settles_at_the_tendon_spring_equilibrium() {
     // damping, which must replace rapier's default (0.1 N·m·s/rad, with which this finger has
     // not settled after 12 s).
     for joints in ["impulse", "multibody"] {
-        let cfg = SimConfig::from_toml_overrides(&format!(
+        let cfg = unfitted(&format!(
         "[sim]\ngravity = 0.0\nfinger_joints = \"{joints}\"\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\njoint_friction = 0.0\n",
-    ))
-    .unwrap();
+    ));
         for g in [0.4, 1.2] {
             let mut h = Hand::new(&cfg);
             h.actuators[0].goal = g;
@@ -112,7 +119,7 @@ fn squeezing_a_held_disc(cfg: &SimConfig, steps: usize) -> Hand {
 
 #[test]
 fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
-    let cfg = SimConfig::default();
+    let cfg = unfitted("");
     let h = squeezing_a_held_disc(&cfg, 4000);
     for i in 0..2 {
         let expect = cfg.tendon.spool_radius * h.tension[i];
@@ -134,8 +141,7 @@ fn blocked_finger_actuator_torque_is_spool_radius_times_tension() {
 #[test]
 fn routing_friction_unloads_the_actuator_while_the_finger_still_presses() {
     for mu in [0.0f64, 0.5] {
-        let cfg = SimConfig::from_toml_overrides(&format!("[tendon]\nrouting_friction = {mu}\n"))
-            .unwrap();
+        let cfg = unfitted(&format!("[tendon]\nrouting_friction = {mu}\n"));
         let mut h = squeezing_a_held_disc(&cfg, 4000);
         let (tf0, ts0) = (h.tension[0], h.spool_tension[0]);
         // closing: the spool pulls through the routing, T_s = e^μφ·T_f

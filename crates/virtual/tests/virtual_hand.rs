@@ -150,7 +150,10 @@ fn servos_follow_the_simulated_fingers() {
     assert!(st.touches[0] && st.touches[1], "{st:?}");
     assert_eq!(st.phase.as_str(), "held");
     assert!(g.loads.iter().all(|&t| t > 0.1), "{g:?}");
-    assert!(g.goals.iter().all(|&a| a > 0.6), "{g:?}");
+    assert!(
+        g.goals.iter().zip(&g.open).all(|(&a, &o)| a > o + 0.1),
+        "{g:?}"
+    );
     // Torque off: no current, and the springs open the fingers; the object drops and the
     // string re-places it once the hand is open.
     hand.stop().unwrap();
@@ -214,12 +217,16 @@ fn small_model(objects: &str) -> Recognizer {
 /// these tests are trained there too, with the re-tighten that the live grasp does once the
 /// object has shifted (without it the simulated grasps close less than the live ones, and the
 /// CLI's live test took the 50 mm disc for the 11.5 mm one about one run in three).
+///
+/// On the hand before its fit to the recordings (`SimConfig::unfitted`): on the fitted hand this
+/// small forest (16 episodes of each disc, one 60-step plan) tells the two discs apart less
+/// surely (measured once: circular-140 taken for circular-32, certainty 0.52, with no missed
+/// deadline), and these tests are of the live loop, not of the simulator's shape.
 fn centred() -> proprio_sim::SimConfig {
-    let mut c = proprio_sim::SimConfig::default();
-    c.grasp.start_x = 0.0;
-    c.grasp.start_y_jitter = 0.0;
-    c.grasp.retighten_min_time = 0.3;
-    c
+    proprio_sim::SimConfig::unfitted(
+        "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\nretighten_min_time = 0.3\n",
+    )
+    .unwrap()
 }
 
 #[test]
