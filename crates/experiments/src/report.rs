@@ -160,17 +160,15 @@ pub fn cpu_model() -> String {
 /// What is known, by measurement, about why the simulated numbers fall short of the paper's.
 const WHY_WE_DIFFER: &str = "**Why our numbers differ from the paper's.** The paper's \
 tables come from 5,010 episodes recorded on its real hand; ours come from the simulator \
-(`crates/sim`), whose physics is not tuned toward the paper. Its measured limits \
-(`crates/sim/README.md`, \"Does shape reach the signals?\"): with one pre-defined plan a \
-Random Forest on angles and torques reaches about 25 % of windows and 26 % of episodes \
-(chance 12.5 %; four seed pairs, 21-30 %) with 50 training episodes per object, and with a \
-new random plan per episode it stays near chance. Grasps hold still as on the hand and the \
-actuator positions and loads fall in the recordings' ranges (`crates/sim/CALIBRATION.md`; the \
-first state's load is half the real one, and some replays spin the object), but adding the \
-actuator angles to the torques gains nothing: \
-the simulated servos lag their goal under load as the real ones do, so with one shared plan \
-the zero-referenced angle is the plan minus a scaled copy of the torque (on the paper's hand \
-the angles are the largest gain). The \
+(`crates/sim`), whose physics is fitted to another hand's recordings (the OpenHand Model-O of \
+`../shared/data/openhand`, episode by episode: `crates/sim/CALIBRATION.md`, fit 6) and never \
+tuned toward the paper. Its measured limits (`crates/sim/README.md`, \"Does shape reach the \
+signals?\"): with one pre-defined plan a Random Forest on angles and torques reaches about \
+41 % of windows and 39 % of episodes (chance 12.5 %; four seed pairs, 35-48 %) with 50 \
+training episodes per object, where the paper's reaches 94 %. Replayed from the recordings, \
+the simulated lag and load follow the real ones better than predicting no motion on the \
+held-out plan, but the loads sit at the wrong level and scale, so that a forest trained on \
+replays gets 26 % (balanced) on the real hand (experiment 11). The \
 `quick` protocol trains on far less (see the provenance): fewer episodes, one training \
 window per episode, few epochs, so the networks are undertrained and the curves are noisy. \
 The real recordings (experiment 10) are another hand's data with six other objects, long \
