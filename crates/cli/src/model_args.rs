@@ -5,7 +5,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::Args;
-use proprio_models::{Gamma, MaxFeatures, RandomForest, Svm};
+use proprio_models::{Gamma, MaxFeatures, MiniRocket, RandomForest, Svm};
 use proprio_neural::Augment;
 use proprio_zoo::{ModelKind, ModelSpec, Runtime};
 
@@ -57,6 +57,12 @@ pub struct ModelArgs {
     /// fcnn and tcn, none for lstm and for windows of statistics)
     #[arg(long, value_name = "delay|none")]
     pub augment: Option<Augment>,
+    /// MiniRocket: number of features (rounded down to a multiple of 84)
+    #[arg(long, default_value_t = MiniRocket::params().get_n_features(), value_name = "N")]
+    pub minirocket_features: usize,
+    /// MiniRocket: most dilations per kernel
+    #[arg(long, default_value_t = MiniRocket::params().get_max_dilations(), value_name = "N")]
+    pub minirocket_max_dilations: usize,
     /// Networks: device to train on: cpu, cuda, cuda:N (cuda needs the `cuda` build feature)
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
@@ -86,6 +92,8 @@ impl ModelArgs {
             dropout: self.dropout,
             l1: self.l1,
             augment: self.augment,
+            minirocket_features: Some(self.minirocket_features),
+            minirocket_max_dilations: Some(self.minirocket_max_dilations),
         }
         .own()
     }

@@ -8,11 +8,17 @@
 //!
 //! * [`RandomForest`] (kind `rf`): scikit-learn's `RandomForestClassifier` defaults.
 //! * [`Svm`] (kind `svm`): RBF C-SVC with Platt probabilities, scikit-learn's `SVC` defaults.
+//! * [`MiniRocket`] (kind `minirocket`, not in the paper): the MiniRocket transform (84 fixed
+//!   kernels, PPV features) and a ridge classifier with leave-one-out regularisation, aeon's
+//!   `MiniRocketClassifier`; it reads windows as time steps.
 //!
 //! [`decode`] reads back the bytes of [`Classifier::to_bytes`] given the kind.
 
 mod classifier;
 mod forest;
+mod linalg;
+mod minirocket;
+mod ridge;
 mod svm;
 #[cfg(test)]
 mod testutil;
@@ -21,15 +27,23 @@ pub use classifier::{
     argmax, balanced_class_weights, Classifier, ModelError, TimeSteps, Trainer, TrainingSet,
 };
 pub use forest::{MaxFeatures, RandomForest, RandomForestParams, RandomForestValidParams};
+pub use minirocket::{
+    fit_dilations as minirocket_dilations, MiniRocket, MiniRocketParams, MiniRocketTransform,
+    MiniRocketValidParams,
+};
+pub use ridge::{default_alphas as ridge_alphas, ridge_classifier_cv, RidgeFit, Standardizer};
 pub use svm::{Gamma, Svm, SvmParams, SvmValidParams};
 
-/// Reads a model of this crate from its kind (`"rf"`, `"svm"`) and the bytes of
+/// Reads a model of this crate from its kind (`"rf"`, `"svm"`, `"minirocket"`) and the bytes of
 /// [`Classifier::to_bytes`]; `None` for a kind this crate does not know (e.g. a neural network,
 /// which its own crate decodes).
 pub fn decode(kind: &str, bytes: &[u8]) -> Option<Result<Box<dyn Classifier>, ModelError>> {
     match kind {
         "rf" => Some(RandomForest::from_bytes(bytes).map(|m| Box::new(m) as Box<dyn Classifier>)),
         "svm" => Some(Svm::from_bytes(bytes).map(|m| Box::new(m) as Box<dyn Classifier>)),
+        "minirocket" => {
+            Some(MiniRocket::from_bytes(bytes).map(|m| Box::new(m) as Box<dyn Classifier>))
+        }
         _ => None,
     }
 }
@@ -45,6 +59,10 @@ mod tests {
         ));
         assert!(matches!(
             super::decode("svm", &[]),
+            Some(Err(super::ModelError::Corrupt(_)))
+        ));
+        assert!(matches!(
+            super::decode("minirocket", &[0]),
             Some(Err(super::ModelError::Corrupt(_)))
         ));
     }

@@ -321,7 +321,10 @@ impl SimConfig {
         }
         for (k, v) in [
             ("actuator.gear_friction", self.actuator.gear_friction),
-            ("actuator.gear_friction_load", self.actuator.gear_friction_load),
+            (
+                "actuator.gear_friction_load",
+                self.actuator.gear_friction_load,
+            ),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(SimError::Config(format!(

@@ -1,6 +1,7 @@
-//! The model registry: the one list of the paper's classifiers (§IV-B), their
-//! hyper-parameters, how to make a trainer of each, and how to read each back from a model
-//! file. The CLI and the experiments go through it; nothing else lists model kinds.
+//! The model registry: the one list of the paper's classifiers (§IV-B) and of the extra
+//! models beside them (MiniRocket, not in the paper), their hyper-parameters, how to make a
+//! trainer of each, and how to read each back from a model file. The CLI and the experiments
+//! go through it; nothing else lists model kinds.
 //!
 //! ```
 //! use proprio_recognition::PipelineConfig;
@@ -19,17 +20,21 @@
 //! | `fcnn` | FC-NN ([`NeuralParams`]) | flattened window → 128 → 64 → softmax |
 //! | `lstm` | LSTM | 128, 64, 32 units, last hidden state → softmax |
 //! | `tcn` | TCN | residual blocks of 256, 256, 128 filters, dilations 1, 2, 4 |
+//! | `minirocket` | [`MiniRocket`] (not in the paper) | 84 kernels, 10,000 features, ridge with leave-one-out alpha |
+//!
+//! [`ModelKind::ALL`] is the paper's five (Table I's columns); [`ModelKind::EXTRA`] the models
+//! beyond the paper; [`ModelKind::EVERY`] both, what the command line accepts.
 
 use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use proprio_models::{Gamma, MaxFeatures, ModelError, RandomForest, Svm, Trainer};
+use proprio_models::{Gamma, MaxFeatures, MiniRocket, ModelError, RandomForest, Svm, Trainer};
 use proprio_neural::{Augment, Device, Network, NeuralParams};
 use proprio_recognition::{Decoder, PipelineConfig};
 use serde::{Deserialize, Serialize};
 
-/// The classifiers of the paper (§IV-B).
+/// The classifiers of the paper (§IV-B), and MiniRocket beside them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
@@ -38,10 +43,12 @@ pub enum ModelKind {
     Fcnn,
     Lstm,
     Tcn,
+    /// MiniRocket with a ridge classifier (Dempster et al. 2021): not in the paper.
+    MiniRocket,
 }
 
 impl ModelKind {
-    /// Every kind, in the column order of the paper's Table I.
+    /// The paper's classifiers, in the column order of its Table I.
     pub const ALL: [ModelKind; 5] = [
         ModelKind::Lstm,
         ModelKind::Tcn,
@@ -50,8 +57,26 @@ impl ModelKind {
         ModelKind::Svm,
     ];
 
-    /// The command-line name (`rf`, `svm`, `fcnn`, `lstm`, `tcn`), also the kind of the
-    /// model file.
+    /// Models beyond the paper (no column of its tables).
+    pub const EXTRA: [ModelKind; 1] = [ModelKind::MiniRocket];
+
+    /// Every kind: the paper's ([`ModelKind::ALL`]) then the extra ones.
+    pub const EVERY: [ModelKind; ModelKind::ALL.len() + ModelKind::EXTRA.len()] = {
+        let mut every = [ModelKind::Rf; ModelKind::ALL.len() + ModelKind::EXTRA.len()];
+        let mut i = 0;
+        while i < every.len() {
+            every[i] = if i < ModelKind::ALL.len() {
+                ModelKind::ALL[i]
+            } else {
+                ModelKind::EXTRA[i - ModelKind::ALL.len()]
+            };
+            i += 1;
+        }
+        every
+    };
+
+    /// The command-line name (`rf`, `svm`, `fcnn`, `lstm`, `tcn`, `minirocket`), also the kind
+    /// of the model file.
     pub fn name(self) -> &'static str {
         match self {
             ModelKind::Rf => "rf",
@@ -59,10 +84,11 @@ impl ModelKind {
             ModelKind::Fcnn => "fcnn",
             ModelKind::Lstm => "lstm",
             ModelKind::Tcn => "tcn",
+            ModelKind::MiniRocket => "minirocket",
         }
     }
 
-    /// The paper's name (`RF`, `SVM`, `FC-NN`, `LSTM`, `TCN`).
+    /// The paper's name (`RF`, `SVM`, `FC-NN`, `LSTM`, `TCN`; `MiniRocket` for the extra one).
     pub fn label(self) -> &'static str {
         match self {
             ModelKind::Rf => "RF",
@@ -70,7 +96,13 @@ impl ModelKind {
             ModelKind::Fcnn => "FC-NN",
             ModelKind::Lstm => "LSTM",
             ModelKind::Tcn => "TCN",
+            ModelKind::MiniRocket => "MiniRocket",
         }
+    }
+
+    /// Whether the paper has this classifier (MiniRocket is an extra).
+    pub fn in_paper(self) -> bool {
+        ModelKind::ALL.contains(&self)
     }
 
     /// One line on the model and its defaults (the CLI's help).
@@ -83,12 +115,15 @@ impl ModelKind {
             ModelKind::Tcn => {
                 "Temporal convolutional network: residual blocks of 256, 256, 128 filters, dilations 1, 2, 4"
             }
+            ModelKind::MiniRocket => {
+                "MiniRocket (not in the paper): 84 fixed kernels, ~10,000 PPV features, ridge classifier with leave-one-out alpha"
+            }
         }
     }
 
     /// Sequence models read a window in time order (statistics of a window are no sequence).
     pub fn reads_sequences(self) -> bool {
-        self.network().is_some_and(|n| n != Network::Fcnn)
+        self == ModelKind::MiniRocket || self.network().is_some_and(|n| n != Network::Fcnn)
     }
 
     /// Networks train by epochs (and draw their own progress bar).
@@ -98,7 +133,7 @@ impl ModelKind {
 
     fn network(self) -> Option<Network> {
         match self {
-            ModelKind::Rf | ModelKind::Svm => None,
+            ModelKind::Rf | ModelKind::Svm | ModelKind::MiniRocket => None,
             ModelKind::Fcnn => Some(Network::Fcnn),
             ModelKind::Lstm => Some(Network::Lstm),
             ModelKind::Tcn => Some(Network::Tcn),
@@ -117,17 +152,19 @@ impl FromStr for ModelKind {
     /// The command-line names and the paper's (`FC-NN`), in any case.
     fn from_str(s: &str) -> Result<Self, String> {
         let s = s.trim();
-        ModelKind::ALL
+        ModelKind::EVERY
             .into_iter()
             .find(|k| k.name().eq_ignore_ascii_case(s) || k.label().eq_ignore_ascii_case(s))
-            .ok_or_else(|| format!("unknown model `{s}`: expected rf, svm, fcnn, lstm or tcn"))
+            .ok_or_else(|| {
+                format!("unknown model `{s}`: expected rf, svm, fcnn, lstm, tcn or minirocket")
+            })
     }
 }
 
 #[cfg(feature = "clap")]
 impl clap::ValueEnum for ModelKind {
     fn value_variants<'a>() -> &'a [Self] {
-        &ModelKind::ALL
+        &ModelKind::EVERY
     }
 
     fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
@@ -186,6 +223,12 @@ pub struct ModelSpec {
     /// windows of statistics, which have no time to shift).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub augment: Option<Augment>,
+    /// MiniRocket: number of features asked for (10,000; a multiple of 84 is used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minirocket_features: Option<usize>,
+    /// MiniRocket: most dilations per kernel (32).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minirocket_max_dilations: Option<usize>,
 }
 
 impl ModelSpec {
@@ -206,6 +249,8 @@ impl ModelSpec {
             dropout: None,
             l1: None,
             augment: None,
+            minirocket_features: None,
+            minirocket_max_dilations: None,
         }
     }
 
@@ -241,6 +286,10 @@ impl ModelSpec {
             ModelKind::Svm => {
                 s.svm_c = self.svm_c;
                 s.svm_gamma = self.svm_gamma;
+            }
+            ModelKind::MiniRocket => {
+                s.minirocket_features = self.minirocket_features;
+                s.minirocket_max_dilations = self.minirocket_max_dilations;
             }
             ModelKind::Fcnn | ModelKind::Lstm | ModelKind::Tcn => {
                 s = ModelSpec {
@@ -307,6 +356,16 @@ pub fn trainer(
                 }
                 Box::new(p.check()?)
             }
+            ModelKind::MiniRocket => {
+                let mut p = MiniRocket::params();
+                if let Some(n) = spec.minirocket_features {
+                    p = p.n_features(n);
+                }
+                if let Some(n) = spec.minirocket_max_dilations {
+                    p = p.max_dilations(n);
+                }
+                Box::new(p.check()?)
+            }
             _ => {
                 let mut p = Svm::params();
                 if let Some(c) = spec.svm_c {
@@ -362,11 +421,19 @@ mod tests {
 
     #[test]
     fn names_round_trip_and_unknown_names_are_refused() {
-        for k in ModelKind::ALL {
+        for k in ModelKind::EVERY {
             assert_eq!(k.name().parse::<ModelKind>().unwrap(), k);
             assert_eq!(k.label().parse::<ModelKind>().unwrap(), k);
         }
         assert_eq!("fc-nn".parse::<ModelKind>().unwrap(), ModelKind::Fcnn);
+        assert_eq!(
+            "MiniRocket".parse::<ModelKind>().unwrap(),
+            ModelKind::MiniRocket
+        );
+        assert_eq!(
+            serde_json::to_value(ModelKind::MiniRocket).unwrap(),
+            serde_json::json!("minirocket")
+        );
         assert!("knn"
             .parse::<ModelKind>()
             .unwrap_err()
@@ -378,7 +445,7 @@ mod tests {
     #[test]
     fn every_kind_trains_under_its_own_name_and_is_decodable() {
         let cfg = PipelineConfig::default();
-        for k in ModelKind::ALL {
+        for k in ModelKind::EVERY {
             let t = trainer(&ModelSpec::new(k), &cfg, &Runtime::default()).unwrap();
             assert_eq!(t.kind(), k.name());
             assert_eq!(
@@ -444,5 +511,66 @@ mod tests {
         );
         let bad = ModelSpec::new(ModelKind::Rf).trees(0);
         assert!(trainer(&bad, &PipelineConfig::default(), &Runtime::default()).is_err());
+    }
+
+    /// The paper's list (Table I's columns, what the experiments iterate) stays the paper's
+    /// five; MiniRocket is an extra, marked so in its help.
+    #[test]
+    fn the_paper_keeps_its_five_classifiers_and_extras_are_marked() {
+        assert_eq!(ModelKind::ALL.len(), 5);
+        assert!(ModelKind::ALL.iter().all(|k| k.in_paper()));
+        assert!(!ModelKind::ALL.contains(&ModelKind::MiniRocket));
+        for k in ModelKind::EXTRA {
+            assert!(!k.in_paper());
+            assert!(k.help().contains("not in the paper"), "{k}");
+        }
+        let every: Vec<ModelKind> = ModelKind::ALL
+            .iter()
+            .chain(&ModelKind::EXTRA)
+            .copied()
+            .collect();
+        assert_eq!(every, ModelKind::EVERY.to_vec());
+        assert!(ModelKind::MiniRocket.reads_sequences());
+        assert!(!ModelKind::MiniRocket.is_network());
+    }
+
+    #[test]
+    fn minirocket_specs_round_trip_refuse_statistics_and_bad_values() {
+        let spec = ModelSpec {
+            minirocket_features: Some(840),
+            minirocket_max_dilations: Some(8),
+            trees: Some(3),
+            ..ModelSpec::new(ModelKind::MiniRocket)
+        };
+        let json = spec.to_json();
+        assert_eq!(
+            json,
+            serde_json::json!({"kind": "minirocket", "minirocket_features": 840, "minirocket_max_dilations": 8}),
+            "no forest setting on MiniRocket"
+        );
+        assert_eq!(ModelSpec::from_json(&json), Some(spec.clone().own()));
+        let rt = Runtime::default();
+        let t = trainer(&spec, &PipelineConfig::default(), &rt).unwrap();
+        assert_eq!(t.kind(), "minirocket");
+        let stats = PipelineConfig {
+            window_features: WindowFeatures::Stats,
+            ..Default::default()
+        };
+        let e = stats.check_trainer(t.as_ref()).unwrap_err().to_string();
+        assert!(e.contains("window_features = raw"), "{e}");
+        let bad = ModelSpec {
+            minirocket_features: Some(50),
+            ..ModelSpec::new(ModelKind::MiniRocket)
+        };
+        let e = trainer(&bad, &PipelineConfig::default(), &rt)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("n_features"), "{e}");
+        let bad = ModelSpec {
+            minirocket_max_dilations: Some(0),
+            ..ModelSpec::new(ModelKind::MiniRocket)
+        };
+        assert!(trainer(&bad, &PipelineConfig::default(), &rt).is_err());
     }
 }
