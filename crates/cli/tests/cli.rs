@@ -140,6 +140,52 @@ fn train_eval_json_and_recognize() {
     let conf: Vec<Vec<u64>> = serde_json::from_value(j["confusion"].clone()).unwrap();
     assert_eq!(conf.iter().flatten().sum::<u64>(), 6);
 
+    // `--vote-windows K` votes over each episode's first K windows: K = 21 (all of them) is the
+    // default vote, and K = 1 is each episode's first window, as `recognize` gives it.
+    let eval_k = |k: &str| -> serde_json::Value {
+        let o = run(&[
+            "eval",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            test.to_str().unwrap(),
+            "--json",
+            "--vote-windows",
+            k,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(stdout(&o).trim()).unwrap()
+    };
+    assert_eq!(eval_k("21")["episodes"], j["episodes"]);
+    let o = run(&[
+        "recognize",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let firsts: Vec<(String, String)> = stdout(&o)
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("19"))
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].to_string(), f[2].to_string())
+        })
+        .collect();
+    assert_eq!(firsts.len(), 6, "{firsts:?}");
+    let right = firsts
+        .iter()
+        .filter(|(ep, predicted)| ep.starts_with(predicted.as_str()))
+        .count();
+    let one = eval_k("1");
+    assert_eq!(
+        one["episodes"]["vote_accuracy"].as_f64().unwrap(),
+        right as f64 / 6.0,
+        "{one} {firsts:?}"
+    );
+
     let o = run(&[
         "recognize",
         "--model",

@@ -398,10 +398,13 @@ fn bundle_round_trip_and_corruption() {
         .err()
         .unwrap();
     assert!(e.contains("inconsistent") && e.contains("12 × 3"), "{e}");
-    let mut v2 = std::fs::read(&path).unwrap();
-    v2[8] = 2;
-    let e = Bundle::from_bytes(&v2, &[decode]).err().unwrap();
-    assert!(e.contains("version 2"), "{e}");
+    // Files of another format version than this proprio's (1) are refused by name (README).
+    for version in [0u8, 2] {
+        let mut old = std::fs::read(&path).unwrap();
+        old[8] = version;
+        let e = Bundle::from_bytes(&old, &[decode]).err().unwrap();
+        assert!(e.contains(&format!("version {version}")), "{e}");
+    }
     let e = Bundle::from_bytes(b"hello world, not a model", &[decode])
         .err()
         .unwrap();
