@@ -21,146 +21,15 @@
 //! plans 6-7 test. The windows are dumped (f32 little-endian) to a temporary directory and
 //! `bench/sklearn_classifiers.py` fits scikit-learn's models on them.
 
-use std::collections::HashMap;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
-use proprio_data::Windows;
+mod common;
+use common::*;
 use proprio_models::{Classifier, RandomForest, Svm, TrainingSet};
 
-const CHANNELS: [&str; 4] = [
-    "actuator_pos_1",
-    "actuator_pos_2",
-    "actuator_load_1",
-    "actuator_load_2",
-];
-const W: usize = 100;
 const STRIDE: usize = 10;
-
-struct Episode {
-    label: usize,
-    plan: u32,
-    /// Row-major `[step][channel]`.
-    values: Vec<f64>,
-}
-
-fn read_openhand(path: &Path) -> (Vec<String>, Vec<Episode>) {
-    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut rdr = csv::Reader::from_reader(flate2::read::GzDecoder::new(file));
-    let header = rdr.headers().expect("header").clone();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .unwrap_or_else(|| panic!("no column {name}"))
-    };
-    let (ie, io, ip) = (col("episode"), col("object"), col("plan"));
-    let ic: Vec<usize> = CHANNELS.iter().map(|c| col(c)).collect();
-    let mut index: HashMap<String, usize> = HashMap::new();
-    let mut raw: Vec<(String, u32, Vec<f64>)> = Vec::new();
-    let mut rec = csv::StringRecord::new();
-    while rdr.read_record(&mut rec).expect("csv record") {
-        let id = &rec[ie];
-        let e = *index.entry(id.to_string()).or_insert_with(|| {
-            raw.push((
-                rec[io].to_string(),
-                rec[ip].parse().expect("plan"),
-                Vec::new(),
-            ));
-            raw.len() - 1
-        });
-        raw[e]
-            .2
-            .extend(ic.iter().map(|&i| rec[i].parse::<f64>().expect("number")));
-    }
-    let mut classes: Vec<String> = raw.iter().map(|r| r.0.clone()).collect();
-    classes.sort();
-    classes.dedup();
-    let episodes = raw
-        .into_iter()
-        .map(|(label, plan, values)| Episode {
-            label: classes.iter().position(|c| *c == label).unwrap(),
-            plan,
-            values,
-        })
-        .collect();
-    (classes, episodes)
-}
-
-fn prepare(episodes: &mut [Episode]) -> (Windows, Windows) {
-    let c = CHANNELS.len();
-    for e in episodes.iter_mut() {
-        let first: Vec<f64> = e.values[..c].to_vec();
-        for (i, v) in e.values.iter_mut().enumerate() {
-            *v -= first[i % c];
-        }
-    }
-    let is_train = |e: &Episode| e.plan <= 5;
-    let (mut sum, mut sq, mut n) = (vec![0.0; c], vec![0.0; c], 0.0);
-    for e in episodes.iter().filter(|e| is_train(e)) {
-        for s in e.values.chunks(c) {
-            for k in 0..c {
-                sum[k] += s[k];
-                sq[k] += s[k] * s[k];
-            }
-            n += 1.0;
-        }
-    }
-    let mean: Vec<f64> = sum.iter().map(|s| s / n).collect();
-    let std: Vec<f64> = (0..c)
-        .map(|k| (sq[k] / n - mean[k] * mean[k]).sqrt().max(1e-12))
-        .collect();
-    let (mut train, mut test) = (Windows::new(W, c), Windows::new(W, c));
-    let mut buf = vec![0.0f32; W * c];
-    for (ei, e) in episodes.iter().enumerate() {
-        let steps = e.values.len() / c;
-        let out = if is_train(e) { &mut train } else { &mut test };
-        for k in 0..Windows::count(steps, W, STRIDE) {
-            let start = k * STRIDE;
-            for (j, v) in e.values[start * c..(start + W) * c].iter().enumerate() {
-                buf[j] = ((v - mean[j % c]) / std[j % c]) as f32;
-            }
-            out.push(&buf, e.label, ei, start);
-        }
-    }
-    (train, test)
-}
-
-fn write_f32(path: &Path, x: &[f32]) {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    for v in x {
-        f.write_all(&v.to_le_bytes()).unwrap();
-    }
-}
-
-fn write_i32(path: &Path, x: &[usize]) {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    for &v in x {
-        f.write_all(&(v as i32).to_le_bytes()).unwrap();
-    }
-}
-
-/// CPU seconds (user + system, all threads) of this process so far: the machine may be shared,
-/// and CPU time is less sensitive to other load than wall time.
-fn cpu_s() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = after.split_whitespace().collect();
-    // Fields 14 and 15 of proc(5) (utime, stime), in clock ticks of 1/100 s on Linux.
-    let ticks: f64 = f.get(11..13).map_or(0.0, |v| {
-        v.iter().filter_map(|x| x.parse::<f64>().ok()).sum()
-    });
-    ticks / 100.0
-}
-
-/// Wall and CPU seconds of `f`.
-fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
-    let (t, c) = (Instant::now(), cpu_s());
-    let out = f();
-    (out, t.elapsed().as_secs_f64(), cpu_s() - c)
-}
 
 fn accuracy(pred: &[usize], labels: &[usize]) -> f64 {
     pred.iter().zip(labels).filter(|(p, l)| p == l).count() as f64 / labels.len() as f64
@@ -212,7 +81,7 @@ fn main() {
 
     let t = Instant::now();
     let (classes, mut episodes) = read_openhand(&path);
-    let (train, test) = prepare(&mut episodes);
+    let (train, test) = prepare(&mut episodes, STRIDE, STRIDE);
     let m = classes.len();
     eprintln!(
         "read {} episodes, {} classes in {:.1} s: {} train windows (plans 1-5), {} test (plans 6-7), {} features, {threads} threads",
