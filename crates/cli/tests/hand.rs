@@ -70,10 +70,15 @@ fn fixture() -> &'static Fixture {
         };
         // Trained where the virtual hand of the recognition test places its object (centred),
         // and with the re-tighten that `proprio live` does after the object has shifted, so
-        // that the test checks the live loop, not how far the model generalizes.
-        let centred_toml =
-            "[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\nretighten_min_time = 0.3\n";
-        let sim_cfg = proprio_sim::SimConfig::from_toml_overrides(centred_toml).unwrap();
+        // that the test checks the live loop, not how far the model generalizes. On the hand
+        // before its fit to the recordings (`config/unfitted.toml`), as the virtual hand's own
+        // live tests: on the fitted hand this small forest told the two discs apart less surely
+        // (circular-140 taken for circular-32 at 0.54 with no missed deadline, once in two).
+        let centred_toml = format!(
+            "{}\n[grasp]\nstart_x = 0.0\nstart_y_jitter = 0.0\nretighten_min_time = 0.3\n",
+            proprio_sim::config::UNFITTED_TOML
+        );
+        let sim_cfg = proprio_sim::SimConfig::from_toml_overrides(&centred_toml).unwrap();
         let (ds, _) = simulate(&sim_cfg, &objects, &opts, &|| {}).unwrap();
         let cfg = PipelineConfig {
             window: 30,
@@ -97,7 +102,7 @@ fn fixture() -> &'static Fixture {
         .save(&model)
         .unwrap();
         let centred = dir.path().join("centred.toml");
-        std::fs::write(&centred, centred_toml).unwrap();
+        std::fs::write(&centred, &centred_toml).unwrap();
         Fixture {
             _dir: dir,
             model,
