@@ -608,6 +608,8 @@ mod tests {
         joints: Vec<String>,
         torques: Vec<[f64; 2]>,
         t: usize,
+        /// Every command received.
+        commands: Vec<Vec<f64>>,
     }
 
     impl Hand for Scripted {
@@ -624,7 +626,8 @@ mod tests {
                 raw_currents: vec![0, 0],
             })
         }
-        fn command_angles(&mut self, _: &[f64]) -> Result<(), HandError> {
+        fn command_angles(&mut self, angles: &[f64]) -> Result<(), HandError> {
+            self.commands.push(angles.to_vec());
             Ok(())
         }
         fn enable(&mut self) -> Result<(), HandError> {
@@ -668,6 +671,7 @@ mod tests {
                 joints: vec!["a".into(), "b".into()],
                 torques,
                 t: 0,
+                commands: Vec::new(),
             };
             let mut seen: Vec<f64> = Vec::new();
             let run = run_plan(&mut hand, &grasp, &plan, &cfg, &stop, &mut |t, _, row| {
@@ -687,5 +691,53 @@ mod tests {
                 _ => assert_eq!(&last[4..], &[0.0, 0.0]),
             }
         }
+    }
+
+    /// The README's safety claims on the plan loop: goals stay within `max_excursion` of the
+    /// grasp however far the plan pulls, and an actuator whose torque is above `load_limit`
+    /// pulls no further (it may still open).
+    #[test]
+    fn goals_stay_within_the_excursion_and_a_loaded_actuator_pulls_no_further() {
+        let safety = Safety::default();
+        let grasp = Grasp {
+            open: vec![0.0, 0.0],
+            goals: vec![0.4, 0.5],
+            loads: vec![0.3, 0.3],
+            duration: Duration::ZERO,
+        };
+        let cfg = LoopConfig {
+            period: Duration::from_millis(1),
+            safety: safety.clone(),
+            drop: None,
+        };
+        // 40 steps of +0.05 rad on both: 2 rad, far past the excursion; actuator 2 is loaded
+        // above the limit throughout.
+        let plan = vec![[0.05, 0.05]; 40];
+        let mut hand = Scripted {
+            joints: vec!["a".into(), "b".into()],
+            torques: vec![[0.3, safety.load_limit + 0.5]; 50],
+            t: 0,
+            commands: Vec::new(),
+        };
+        let stop = AtomicBool::new(false);
+        let run = run_plan(&mut hand, &grasp, &plan, &cfg, &stop, &mut |_, _, _| {
+            Flow::Continue
+        });
+        assert_eq!(run.end, EndReason::PlanEnded);
+        assert!(!hand.commands.is_empty());
+        for c in &hand.commands {
+            assert!(
+                c[0] <= grasp.goals[0] + safety.max_excursion + 1e-12,
+                "{c:?} past the excursion"
+            );
+            assert_eq!(c[1], grasp.goals[1], "the loaded actuator moved: {c:?}");
+        }
+        // The clamp was reached, not merely never approached.
+        let top = hand.commands.iter().map(|c| c[0]).fold(f64::MIN, f64::max);
+        assert!(
+            top > grasp.goals[0] + safety.max_excursion - 0.05 - 1e-12,
+            "top goal {top}"
+        );
+        assert!(run.clipped >= plan.len(), "clipped {}", run.clipped);
     }
 }

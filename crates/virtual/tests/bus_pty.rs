@@ -285,3 +285,41 @@ fn dynamixel2_sync_read_hides_a_lost_reply() {
         Err(HandError::Timeout { id: 1, .. })
     ));
 }
+
+/// The README's safety claim: `--current-limit` is written to each servo's Current Limit
+/// (address 38, two bytes), with the torque off; without it the servos keep theirs.
+#[test]
+fn the_current_limit_is_written_to_address_38_of_every_servo() {
+    let read_limit = |v: &VirtualServos, id: u8| {
+        let a = addr::CURRENT_LIMIT as usize;
+        v.with_servo(id, |s| u16::from_le_bytes([s.memory[a], s.memory[a + 1]]))
+    };
+    let (v, bus) = setup();
+    let before = read_limit(&v, 1);
+    let hand = ServoHand::connect(bus, HandConfig::openhand([1, 2])).unwrap();
+    assert_eq!((read_limit(&v, 1), read_limit(&v, 2)), (before, before));
+    drop(hand);
+
+    let (v, bus) = setup();
+    assert_ne!(before, 400, "the test needs a limit other than the servo's");
+    let cfg = HandConfig {
+        current_limit: Some(400),
+        ..HandConfig::openhand([1, 2])
+    };
+    let _hand = ServoHand::connect(bus, cfg).unwrap();
+    for id in [1, 2] {
+        assert_eq!(read_limit(&v, id), 400, "servo {id}");
+        assert!(!v.with_servo(id, |s| s.torque_enabled()));
+    }
+    // On the wire: one write of [400 as u16 LE] at address 38 per servo.
+    let writes: Vec<_> = v
+        .take_log()
+        .into_iter()
+        .filter(|r| r.instruction == inst::WRITE)
+        .filter(|r| r.params.first().copied() == Some(38) && r.params.get(1) == Some(&0))
+        .collect();
+    assert_eq!(writes.len(), 2, "{writes:?}");
+    for w in &writes {
+        assert_eq!(&w.params[2..], &400u16.to_le_bytes());
+    }
+}
