@@ -12,7 +12,8 @@ pub type Success<'a> = &'a dyn Fn(&EpisodeScores, usize) -> bool;
 pub fn vote_after(e: &EpisodeScores, m: usize, t: usize) -> Vec<f64> {
     let mut vote = MajorityVote::new(m);
     for k in 0..t.min(e.windows(m)) {
-        vote.add(e.window(k, m));
+        vote.add(e.window(k, m))
+            .expect("stored scores hold m finite probabilities per window");
     }
     vote.distribution()
 }

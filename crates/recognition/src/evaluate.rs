@@ -105,7 +105,7 @@ pub fn evaluate(
                 hits[e].0 += 1;
             }
             if vote_windows.is_none_or(|k| votes[e].count() < k) {
-                votes[e].add(p);
+                votes[e].add(p)?;
             }
         }
         for (e, vote) in votes.iter().enumerate() {

@@ -91,7 +91,7 @@ impl<'a> StreamingRecognizer<'a> {
         win.starts.push(step + 1 - w);
         let p = self.rec.predict_proba(&win);
         if self.max_windows.is_none_or(|k| self.vote.count() < k) {
-            self.vote.add(&p);
+            self.vote.add(&p)?;
         }
         Ok(Some(StepOutput {
             step,
