@@ -559,6 +559,12 @@ impl VirtualServos {
             .expect("no such virtual servo"))
     }
 
+    /// Runs `f` on one servo's table if that servo is on the bus (one lock: the servo never
+    /// leaves the bus meanwhile).
+    pub fn try_with_servo<T>(&self, id: u8, f: impl FnOnce(&mut ServoTable) -> T) -> Option<T> {
+        self.lock().servos.get_mut(&id).map(f)
+    }
+
     /// Changes the fault switches.
     pub fn faults(&self, f: impl FnOnce(&mut Faults)) {
         f(&mut self.lock().faults)

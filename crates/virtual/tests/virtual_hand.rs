@@ -97,18 +97,17 @@ fn torque_on(v: &VirtualHand, id: u8) -> bool {
 }
 
 /// Whether every servo still on the bus has its torque off, within 5 s (torque off is a sync
-/// write, which has no reply: the responder handles it a moment after the client returns; on
-/// 2 cores with the whole suite running beside it, 0.5 s was once not enough).
+/// write, which has no reply: the responder handles it a moment after the client returns).
+/// The servos are read in place: this check once took each servo off the bus and put it back
+/// to read it, and a torque-off write that arrived in between was lost ("torque left on" in
+/// about one run in ten).
 fn all_off(v: &VirtualHand) -> bool {
     let t0 = Instant::now();
     loop {
-        let off = [1u8, 2].iter().all(|&id| match v.servos().remove(id) {
-            Some(t) => {
-                let on = t.torque_enabled();
-                v.servos().insert(id, t);
-                !on
-            }
-            None => true,
+        let off = [1u8, 2].iter().all(|&id| {
+            v.servos()
+                .try_with_servo(id, |s| !s.torque_enabled())
+                .unwrap_or(true)
         });
         if off || t0.elapsed() > Duration::from_secs(5) {
             return off;
