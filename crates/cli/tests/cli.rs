@@ -602,27 +602,30 @@ fn networks_train_save_and_load_through_the_cli() {
     );
 }
 
+/// `reproduce --quick --only ONLY EXTRA... --out DIR` (DIR inside `dir`) fails, its message
+/// holds every one of `expect`, and DIR was never created.
+fn reproduce_is_refused(dir: &Path, only: &str, extra: &[&str], expect: &[&str]) {
+    let out = dir.join("r");
+    let mut args = vec!["reproduce", "--quick", "--only", only];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = run(&args);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(expect.iter().all(|x| e.contains(x)), "{expect:?} in {e}");
+    assert!(!out.exists(), "nothing written");
+}
+
 #[test]
 fn reproduce_names_a_missing_openhand_file() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nowhere.csv.gz");
-    let o = run(&[
-        "reproduce",
-        "--quick",
-        "--only",
+    reproduce_is_refused(
+        dir.path(),
         "real",
-        "--out",
-        dir.path().join("r").to_str().unwrap(),
-        "--openhand",
-        missing.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let e = stderr(&o);
-    assert!(
-        e.contains("--openhand") && e.contains("nowhere.csv.gz"),
-        "{e}"
+        &["--openhand", missing.to_str().unwrap()],
+        &["--openhand", "nowhere.csv.gz"],
     );
-    assert!(!dir.path().join("r").exists(), "nothing written");
 }
 
 #[test]
@@ -630,40 +633,21 @@ fn reproduce_names_a_bad_sim_config() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("hand.toml");
     std::fs::write(&bad, "[tendon]\nno_such_parameter = 1\n").unwrap();
-    let o = run(&[
-        "reproduce",
-        "--quick",
-        "--only",
+    reproduce_is_refused(
+        dir.path(),
         "table1",
-        "--out",
-        dir.path().join("r").to_str().unwrap(),
-        "--sim-config",
-        bad.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let e = stderr(&o);
-    assert!(
-        e.contains("hand.toml") && e.contains("no_such_parameter"),
-        "{e}"
+        &["--sim-config", bad.to_str().unwrap()],
+        &["hand.toml", "no_such_parameter"],
     );
-    assert!(!dir.path().join("r").exists(), "nothing written");
 }
 
 #[test]
 fn reproduce_refuses_a_bad_protocol_before_writing() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("r");
-    let o = run(&[
-        "reproduce",
-        "--quick",
-        "--only",
+    reproduce_is_refused(
+        dir.path(),
         "table1",
-        "--real-stride",
-        "0",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("real_stride"), "{}", stderr(&o));
-    assert!(!out.exists(), "nothing written");
+        &["--real-stride", "0"],
+        &["real_stride"],
+    );
 }

@@ -33,6 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::linalg::dot;
 use crate::{Classifier, ModelError, Trainer, TrainingSet};
 
 /// The RBF kernel width `γ` of `exp(-γ‖x - y‖²)`.
@@ -365,24 +366,6 @@ impl Gram {
     fn get(&self, i: usize, j: usize) -> f64 {
         self.k[i * self.n + j]
     }
-}
-
-/// `x · y` in 4 independent lanes so that it vectorises.
-#[inline]
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let (xr, yr) = (xc.remainder(), yc.remainder());
-    for (a, b) in xc.zip(yc) {
-        for l in 0..4 {
-            acc[l] += a[l] * b[l];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (a, b) in xr.iter().zip(yr) {
-        s += a * b;
-    }
-    s
 }
 
 /// One binary problem of the one-vs-one scheme: the windows of class `a` (label +1) then of
