@@ -13,7 +13,7 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use proprio_hand::session::DropDetect;
 use proprio_hand::{
-    BusConfig, DxlBus, GraspConfig, HandConfig, LoopConfig, PlanSource, Safety, ServoHand,
+    BusConfig, DxlBus, GraspProcedure, HandConfig, LoopConfig, PlanSource, Safety, ServoHand,
     ServoModel, SessionError,
 };
 use proprio_sim::plan::recorded_action_scale;
@@ -72,22 +72,22 @@ pub struct PortArgs {
 pub struct ControlArgs {
     /// Close each finger until its torque reaches this (N·m; 0.383 = 80 XM430 current counts,
     /// the real recordings' threshold)
-    #[arg(long, default_value_t = 0.215 * 4.1 / 2.3, value_name = "NM")]
+    #[arg(long, default_value_t = GraspProcedure::DEFAULT.load_threshold, value_name = "NM")]
     pub load_threshold: f64,
     /// Never pull an actuator further while its torque is above this (N·m)
-    #[arg(long, default_value_t = 1.2, value_name = "NM")]
+    #[arg(long, default_value_t = Safety::DEFAULT.load_limit, value_name = "NM")]
     pub load_limit: f64,
     /// Closing speed of the goals (rad/s)
-    #[arg(long, default_value_t = 0.8, value_name = "RAD_S")]
+    #[arg(long, default_value_t = GraspProcedure::DEFAULT.close_speed, value_name = "RAD_S")]
     pub close_speed: f64,
     /// Give up a grasp after this (s)
-    #[arg(long, default_value_t = 4.0, value_name = "S")]
+    #[arg(long, default_value_t = GraspProcedure::DEFAULT.close_timeout, value_name = "S")]
     pub close_timeout: f64,
     /// After the grasp, re-tighten for this long (s)
-    #[arg(long, default_value_t = 1.5, value_name = "S")]
+    #[arg(long, default_value_t = GraspProcedure::DEFAULT.retighten_time, value_name = "S")]
     pub retighten: f64,
     /// Then let the grasp settle for this long before the plan (s)
-    #[arg(long, default_value_t = 1.5, value_name = "S")]
+    #[arg(long, default_value_t = GraspProcedure::DEFAULT.settle_time, value_name = "S")]
     pub settle: f64,
     /// Control rate (Hz; the paper's 10)
     #[arg(long, default_value_t = 10.0, value_name = "HZ")]
@@ -105,15 +105,30 @@ pub fn secs(s: f64, flag: &str) -> Result<Duration> {
 }
 
 impl ControlArgs {
-    pub fn grasp(&self) -> Result<GraspConfig> {
-        Ok(GraspConfig {
+    pub fn grasp(&self) -> Result<GraspProcedure> {
+        let retighten = secs(self.retighten, "--retighten")?.as_secs_f64();
+        let procedure = GraspProcedure {
             load_threshold: self.load_threshold,
             close_speed: self.close_speed,
-            timeout: secs(self.close_timeout, "--close-timeout")?,
-            retighten: secs(self.retighten, "--retighten")?,
-            settle: secs(self.settle, "--settle")?,
-            ..GraspConfig::default()
-        })
+            close_timeout: secs(self.close_timeout, "--close-timeout")?.as_secs_f64(),
+            // the hand re-tightens for the whole time: when the object shifts is not known
+            retighten_time: retighten,
+            retighten_min_time: retighten,
+            settle_time: secs(self.settle, "--settle")?.as_secs_f64(),
+            ..GraspProcedure::DEFAULT
+        };
+        procedure.check().map_err(|e| {
+            // the library names the procedure's fields; say which flag set it
+            let mut msg = e.to_string();
+            for (field, flag) in [
+                ("grasp load_threshold =", "--load-threshold"),
+                ("grasp close_speed =", "--close-speed"),
+            ] {
+                msg = msg.replace(field, flag);
+            }
+            anyhow::anyhow!(msg)
+        })?;
+        Ok(procedure)
     }
 
     pub fn control(&self) -> Result<LoopConfig> {

@@ -215,6 +215,53 @@ fn help_lists_the_hand_commands() {
     }
 }
 
+/// The grasp's defaults come from the one grasp procedure (proprio_data::grasp), and a bad
+/// value names its flag before any port is opened, leaving no file.
+#[test]
+fn grasp_flags_show_the_procedure_defaults_and_refuse_bad_values() {
+    let o = proprio().args(["record", "--help"]).output().unwrap();
+    let s = stdout(&o);
+    for default in [
+        "--close-speed <RAD_S>",
+        "[default: 0.8]",
+        "[default: 1.5]",
+        "[default: 4]",
+    ] {
+        assert!(
+            s.contains(default),
+            "{default} missing from record --help:\n{s}"
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.parquet");
+    for (flag, value) in [
+        ("--close-speed", "-1"),
+        ("--load-threshold", "NaN"),
+        ("--settle", "-2"),
+    ] {
+        let o = proprio()
+            .args([
+                "record",
+                "--port",
+                "/dev/nonexistent-proprio",
+                "--label",
+                "a",
+            ])
+            .args(["--episodes", "1", "--out", out.to_str().unwrap()])
+            .arg(format!("{flag}={value}"))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(e.contains(flag), "{flag}: {e}");
+        assert!(
+            !e.contains("nonexistent"),
+            "{flag}: the port was opened first: {e}"
+        );
+        assert!(!out.exists());
+    }
+}
+
 #[test]
 fn live_recognizes_the_object_in_the_virtual_hand_and_saves_the_episode() {
     let _turn = one_hand_at_a_time();

@@ -10,6 +10,8 @@
 //! * [`io`]: readers (CSV/gzip, UEA `.ts`, Parquet; ROS 2 bags behind the `rosbag` feature) and
 //!   the native Parquet writer.
 //! * [`openhand`]: the columns of the real OpenHand recordings, and where their shared copy is.
+//! * [`grasp`]: the grasp procedure (close to a load, re-tighten, settle), one tick at a time;
+//!   the simulator and the real hand's session both drive it.
 //! * [`plan`]: action plans (random primitives, plans read from CSV or a dataset) and
 //!   [`plan::PlanSource`], where each episode's plan comes from (simulator and hand alike).
 //!
@@ -27,6 +29,7 @@
 mod dataset;
 mod episode;
 mod error;
+pub mod grasp;
 pub mod io;
 pub mod openhand;
 pub mod plan;

@@ -48,4 +48,4 @@ pub use proprio_data::plan::{ActionPlan, PlanSource};
 pub use proprio_data::EndReason;
 pub use record::{record, RecordEvent, RecordOptions, RecordReport};
 pub use servo::{HardwareErrors, OperatingMode, ServoModel};
-pub use session::{GraspConfig, LoopConfig, Safety, SessionError, TimingReport};
+pub use session::{GraspProcedure, LoopConfig, Safety, SessionError, TimingReport};

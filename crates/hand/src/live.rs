@@ -19,13 +19,13 @@ use proprio_recognition::{Recognizer, StepOutput};
 use crate::hand::{Hand, HandState};
 use crate::session::{
     close_to_load, map_channels, release, run_plan, session_channels, EndReason, Flow, Grasp,
-    GraspConfig, LoopConfig, SessionError, TimingReport,
+    GraspProcedure, LoopConfig, SessionError, TimingReport,
 };
 
 /// How to run a live session.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiveOptions {
-    pub grasp: GraspConfig,
+    pub grasp: GraspProcedure,
     pub control: LoopConfig,
     /// Stop once the vote's certainty reaches this (`None`: run the whole plan).
     pub threshold: Option<f64>,
@@ -40,7 +40,7 @@ pub struct LiveOptions {
 impl Default for LiveOptions {
     fn default() -> Self {
         LiveOptions {
-            grasp: GraspConfig::default(),
+            grasp: GraspProcedure::default(),
             control: LoopConfig::default(),
             threshold: Some(0.9),
             min_windows: 5,

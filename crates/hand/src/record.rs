@@ -18,8 +18,8 @@ use proprio_data::{Dataset, Episode};
 
 use crate::hand::Hand;
 use crate::session::{
-    close_to_load, release, run_plan, session_channels, EndReason, Flow, GraspConfig, LoopConfig,
-    SessionError, TimingReport,
+    close_to_load, release, run_plan, session_channels, EndReason, Flow, GraspProcedure,
+    LoopConfig, SessionError, TimingReport,
 };
 
 /// How to record.
@@ -30,7 +30,7 @@ pub struct RecordOptions {
     /// Episode `k` runs `plans.plan(k)`: [`PlanSource::Seeded`] or [`PlanSource::Plans`]
     /// ([`PlanSource::Random`] has no generator here and is refused).
     pub plans: PlanSource,
-    pub grasp: GraspConfig,
+    pub grasp: GraspProcedure,
     pub control: LoopConfig,
     /// Failed grasps tolerated per episode before giving up.
     pub grasp_attempts: usize,

@@ -12,6 +12,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use proprio_data::grasp::GraspPhase;
 use proprio_data::{joint_channels, Channel, Role};
 
 use crate::hand::{Hand, HandState};
@@ -39,40 +40,8 @@ pub enum SessionError {
     Data(#[from] proprio_data::DataError),
 }
 
-/// How to close the hand on an object (the paper's grasp, as the OpenHand node does it).
-/// Defaults: the threshold of the real recordings (80 present-current counts of an XM430,
-/// 0.215 A, 0.383 N·m) and the simulator's close procedure.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GraspConfig {
-    /// Each actuator closes until its torque reaches this (N·m).
-    pub load_threshold: f64,
-    /// Goal ramp while closing (rad/s).
-    pub close_speed: f64,
-    /// Give up closing after this.
-    pub timeout: Duration,
-    /// Then, for this long, actuators below the threshold close further...
-    pub retighten: Duration,
-    /// ... by at most this much (rad).
-    pub retighten_max: f64,
-    /// Then hold still for this long before the plan starts.
-    pub settle: Duration,
-    /// Period of the close loop.
-    pub tick: Duration,
-}
-
-impl Default for GraspConfig {
-    fn default() -> Self {
-        GraspConfig {
-            load_threshold: 0.215 * 4.1 / 2.3,
-            close_speed: 0.8,
-            timeout: Duration::from_secs(4),
-            retighten: Duration::from_millis(1500),
-            retighten_max: 0.15,
-            settle: Duration::from_millis(1500),
-            tick: Duration::from_millis(20),
-        }
-    }
-}
+/// How to close the hand on an object: the one grasp procedure, shared with the simulator.
+pub use proprio_data::grasp::GraspProcedure;
 
 /// Limits that keep the hand and the object safe.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,12 +52,16 @@ pub struct Safety {
     pub max_excursion: f64,
 }
 
+impl Safety {
+    pub const DEFAULT: Safety = Safety {
+        load_limit: 1.2,
+        max_excursion: 0.6,
+    };
+}
+
 impl Default for Safety {
     fn default() -> Self {
-        Safety {
-            load_limit: 1.2,
-            max_excursion: 0.6,
-        }
+        Safety::DEFAULT
     }
 }
 
@@ -169,75 +142,50 @@ fn check(stop: &AtomicBool) -> Result<(), SessionError> {
     }
 }
 
-/// Torque on, then close every actuator (goal ramp at `close_speed`) until its torque reaches
-/// the threshold; re-tighten those the settling object unloaded; settle. The torque stays on.
-/// On failure the hand is left as it is: call [`release`].
+/// Torque on, then the grasp procedure of [`proprio_data::grasp`]: close every actuator (goal
+/// ramp at `close_speed`) until its torque reaches the threshold (at most the safety's load
+/// limit); re-tighten those the settling object unloaded; settle. One tick of the procedure per
+/// `tick` of real time: command, sleep, read the loads. The torque stays on. On failure the hand
+/// is left as it is: call [`release`].
 pub fn close_to_load<H: Hand + ?Sized>(
     hand: &mut H,
-    cfg: &GraspConfig,
+    cfg: &GraspProcedure,
     safety: &Safety,
     stop: &AtomicBool,
 ) -> Result<Grasp, SessionError> {
     let t0 = Instant::now();
     check(stop)?;
+    let tick = Duration::from_secs_f64(cfg.tick);
     hand.enable()?;
     let s = hand.read_state()?;
     let open = s.angles.clone();
-    let mut goals = open.clone();
-    let n = goals.len();
-    let dg = cfg.close_speed * cfg.tick.as_secs_f64();
+    let n = open.len();
     let threshold = cfg.load_threshold.min(safety.load_limit);
-    let mut held = vec![false; n];
-    let mut loads = s.torques.clone();
+    let mut close = proprio_data::grasp::CloseToLoad::new(*cfg, &open, &vec![threshold; n])?;
+    // a real hand cannot tell whether a finger touches the object: its load says so
+    let touching = vec![true; n];
+    let mut loads = s.torques;
     let mut next = Instant::now();
-    while !held.iter().all(|&h| h) {
-        if t0.elapsed() > cfg.timeout {
-            return Err(SessionError::NoGrasp {
-                loads,
-                threshold,
-                timeout_s: cfg.timeout.as_secs_f64(),
-            });
-        }
-        for j in 0..n {
-            if !held[j] {
-                if loads[j] >= threshold {
-                    held[j] = true;
-                } else {
-                    goals[j] += dg;
-                }
+    loop {
+        let phase = close.tick(&loads, &touching);
+        match phase {
+            GraspPhase::TimedOut => {
+                return Err(SessionError::NoGrasp {
+                    loads,
+                    threshold,
+                    timeout_s: cfg.close_timeout,
+                })
             }
+            GraspPhase::Done => break,
+            GraspPhase::Closing | GraspPhase::Retightening => hand.command_angles(close.goals())?,
+            GraspPhase::Settling => {}
         }
-        hand.command_angles(&goals)?;
-        next += cfg.tick;
+        next += tick;
         if !sleep_until(next, stop) {
             return Err(SessionError::Interrupted);
         }
         loads = hand.read_state()?.torques;
-    }
-    // The object shifts into the grasp and unloads the tendons: close those further.
-    let start = goals.clone();
-    let t1 = Instant::now();
-    while t1.elapsed() < cfg.retighten {
-        for j in 0..n {
-            if loads[j] < threshold && goals[j] < start[j] + cfg.retighten_max {
-                goals[j] += dg;
-            }
-        }
-        hand.command_angles(&goals)?;
-        next += cfg.tick;
-        if !sleep_until(next, stop) {
-            return Err(SessionError::Interrupted);
-        }
-        loads = hand.read_state()?.torques;
-    }
-    let t2 = Instant::now();
-    while t2.elapsed() < cfg.settle {
-        next += cfg.tick;
-        if !sleep_until(next, stop) {
-            return Err(SessionError::Interrupted);
-        }
-        loads = hand.read_state()?.torques;
-        if loads.iter().any(|&l| l > safety.load_limit) {
+        if phase == GraspPhase::Settling && loads.iter().any(|&l| l > safety.load_limit) {
             return Err(SessionError::Invalid(format!(
                 "load {loads:.3?} N·m above the limit {} N·m while settling",
                 safety.load_limit
@@ -246,7 +194,7 @@ pub fn close_to_load<H: Hand + ?Sized>(
     }
     Ok(Grasp {
         open,
-        goals,
+        goals: close.goals().to_vec(),
         loads,
         duration: t0.elapsed(),
     })
@@ -739,5 +687,56 @@ mod tests {
             "top goal {top}"
         );
         assert!(run.clipped >= plan.len(), "clipped {}", run.clipped);
+    }
+
+    /// The session's grasp is the procedure of `proprio_data::grasp` driven in real time: from
+    /// the same loads, the goals it commands are the ones the procedure gives, tick by tick.
+    #[test]
+    fn the_session_commands_the_goals_of_the_one_grasp_procedure() {
+        let procedure = GraspProcedure {
+            tick: 0.001,
+            retighten_time: 0.01,
+            retighten_min_time: 0.005,
+            settle_time: 0.003,
+            ..GraspProcedure::DEFAULT
+        };
+        let thr = procedure.load_threshold;
+        // actuator 1 reaches the threshold at the 4th read, actuator 2 at the 6th, then 2 is
+        // unloaded by the settling object for three reads
+        let mut torques = vec![[0.0, 0.0]; 4];
+        torques.extend([
+            [thr, 0.0],
+            [thr, 0.1],
+            [thr, thr],
+            [thr, 0.0],
+            [thr, 0.0],
+            [thr, 0.0],
+        ]);
+        torques.extend(vec![[thr, thr]; 40]);
+        let mut hand = Scripted {
+            joints: vec!["a".into(), "b".into()],
+            torques: torques.clone(),
+            t: 0,
+            commands: Vec::new(),
+        };
+        let stop = AtomicBool::new(false);
+        let g = close_to_load(&mut hand, &procedure, &Safety::default(), &stop).unwrap();
+        let mut expect =
+            proprio_data::grasp::CloseToLoad::new(procedure, &[0.0, 0.0], &[thr, thr]).unwrap();
+        let mut commands = Vec::new();
+        for load in &torques {
+            match expect.tick(load, &[true, true]) {
+                GraspPhase::Closing | GraspPhase::Retightening => {
+                    commands.push(expect.goals().to_vec())
+                }
+                GraspPhase::Settling => {}
+                GraspPhase::Done | GraspPhase::TimedOut => break,
+            }
+        }
+        assert_eq!(hand.commands, commands);
+        assert_eq!(g.goals, expect.goals());
+        // it did close, and re-tightened actuator 2 after the unloading
+        assert!(commands.len() > 6, "{commands:?}");
+        assert!(g.goals[1] > g.goals[0], "{:?}", g.goals);
     }
 }

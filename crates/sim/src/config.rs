@@ -114,6 +114,8 @@ pub struct GraspSection {
     pub retighten_min_time: f64,
     pub retighten_max: f64,
     pub settle_time: f64,
+    /// Period of the close loop (s; rounded to whole physics steps).
+    pub tick: f64,
     pub still_window: f64,
     pub still_distance: f64,
     pub still_radius: f64,
@@ -136,6 +138,29 @@ pub struct EpisodeSection {
     pub primitive_max_steps: usize,
     pub action_step: f64,
     pub max_excursion: f64,
+}
+
+impl GraspSection {
+    /// The grasp procedure these values give, on a simulator of physics step `dt` (s) whose
+    /// actuators turn a current (A) into `torque_constant` N·m per A. The tick is rounded to
+    /// whole physics steps (at least one); [`GraspSection::tick_steps`] gives how many.
+    pub fn procedure(&self, dt: f64, torque_constant: f64) -> proprio_data::grasp::GraspProcedure {
+        proprio_data::grasp::GraspProcedure {
+            load_threshold: self.load_threshold * torque_constant,
+            close_speed: self.close_speed,
+            close_timeout: self.close_timeout,
+            retighten_time: self.retighten_time,
+            retighten_min_time: self.retighten_min_time,
+            retighten_max: self.retighten_max,
+            settle_time: self.settle_time,
+            tick: dt * self.tick_steps(dt) as f64,
+        }
+    }
+
+    /// Physics steps per tick of the close loop.
+    pub fn tick_steps(&self, dt: f64) -> usize {
+        ((self.tick / dt).round() as usize).max(1)
+    }
 }
 
 impl EpisodeSection {

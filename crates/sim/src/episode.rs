@@ -4,6 +4,7 @@
 
 #![allow(clippy::needless_range_loop)] // two actuators, indexed in parallel arrays
 
+use proprio_data::grasp::{CloseToLoad, GraspPhase};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::SharedShape;
@@ -107,76 +108,72 @@ pub fn grasp(hand: &mut Hand) -> bool {
 
 /// [`grasp`] with a load threshold (actuator torque, N·m) per actuator: a replayed episode
 /// closes each actuator to the load the real one recorded at its first state.
+///
+/// The close, the re-tightening and the first `settle_time` are the one grasp procedure of
+/// [`proprio_data::grasp`] (the real hand's session drives it too), here one tick of physics per
+/// call; the object is let go once every finger holds it.
 pub fn grasp_to(hand: &mut Hand, threshold: [f64; 2]) -> bool {
     let cfg = hand.cfg.clone();
-    // physics steps per close-loop tick of about 5 ms (5 at 1 ms, 3 at 2 ms)
-    let tick = ((0.005 / cfg.sim.dt).round() as usize).max(1);
-    let dt_tick = cfg.sim.dt * tick as f64;
-    let mut held = [false; 2];
-    let mut t = 0.0;
-    while t < cfg.grasp.close_timeout {
-        for i in 0..2 {
-            if !held[i] {
-                if hand.actuators[i].torque >= threshold[i] && hand.object_touches(i) {
-                    // stop the ramp: the position loop now holds this goal (and the load)
-                    held[i] = true;
-                } else {
-                    hand.actuators[i].goal += cfg.grasp.close_speed * dt_tick;
-                }
-            }
-        }
-        if held[0] && held[1] {
-            break;
-        }
-        hand.run(tick);
-        t += dt_tick;
-    }
-    let debug = std::env::var_os("PROPRIO_SIM_DEBUG").is_some();
-    if debug {
-        eprintln!("close t={t:.2} held={held:?} theta=[{:.3},{:.3}] tau=[{:.3},{:.3}] touch=[{},{}] pose={:?}",
-            hand.actuators[0].theta, hand.actuators[1].theta, hand.actuators[0].torque, hand.actuators[1].torque,
-            hand.object_touches(0), hand.object_touches(1), hand.object_pose());
-    }
-    if !(held[0] && held[1]) {
+    let regs = Registers::from_config(&cfg.actuator);
+    let tick = cfg.grasp.tick_steps(cfg.sim.dt);
+    let procedure = cfg.grasp.procedure(cfg.sim.dt, regs.torque_constant);
+    let goals = [hand.actuators[0].goal, hand.actuators[1].goal];
+    let Ok(mut close) = CloseToLoad::new(procedure, &goals, &threshold) else {
         return false;
-    }
-    hand.release_object();
-    // The object now rests in the fingers alone; re-tighten each actuator to the threshold (the
-    // object shifted into its grasp and unloaded the tendons), as the real close loop does.
-    let mut t = 0.0;
-    let start = [hand.actuators[0].goal, hand.actuators[1].goal];
-    while t < cfg.grasp.retighten_time {
-        let mut ramping = false;
-        for i in 0..2 {
-            if hand.actuators[i].torque < threshold[i]
-                && hand.actuators[i].goal < start[i] + cfg.grasp.retighten_max
-            {
-                hand.actuators[i].goal += cfg.grasp.close_speed * dt_tick;
-                ramping = true;
+    };
+    let debug = std::env::var_os("PROPRIO_SIM_DEBUG").is_some();
+    let mut released = false;
+    loop {
+        let loads = [hand.actuators[0].torque, hand.actuators[1].torque];
+        let touching = [hand.object_touches(0), hand.object_touches(1)];
+        let phase = close.tick(&loads, &touching);
+        if !released && close.holds() {
+            if debug {
+                eprintln!(
+                    "closed theta=[{:.3},{:.3}] tau=[{:.3},{:.3}] pose={:?}",
+                    hand.actuators[0].theta,
+                    hand.actuators[1].theta,
+                    loads[0],
+                    loads[1],
+                    hand.object_pose()
+                );
+            }
+            // the object now rests in the fingers alone
+            hand.release_object();
+            released = true;
+        }
+        match phase {
+            GraspPhase::TimedOut => {
+                if debug {
+                    eprintln!(
+                        "no grasp: held={:?} tau=[{:.3},{:.3}] touch={touching:?}",
+                        close.held(),
+                        loads[0],
+                        loads[1]
+                    );
+                }
+                return false;
+            }
+            GraspPhase::Done => break,
+            GraspPhase::Closing | GraspPhase::Retightening | GraspPhase::Settling => {
+                for (a, &g) in hand.actuators.iter_mut().zip(close.goals()) {
+                    a.goal = g;
+                }
+                hand.run(tick);
             }
         }
-        if !ramping && t >= cfg.grasp.retighten_min_time - 1e-9 {
-            // both at the threshold or at their limit (and the minimum time is up): what
-            // follows is the settle
-            break;
-        }
-        hand.run(tick);
-        t += dt_tick;
     }
     if debug {
         eprintln!(
-            "retightened goals [{:.3},{:.3}] (+[{:.3},{:.3}]) tau=[{:.3},{:.3}]",
+            "grasped: goals [{:.3},{:.3}] tau=[{:.3},{:.3}]",
             hand.actuators[0].goal,
             hand.actuators[1].goal,
-            hand.actuators[0].goal - start[0],
-            hand.actuators[1].goal - start[1],
             hand.actuators[0].torque,
             hand.actuators[1].torque
         );
     }
-    // Settle: at least `settle_time`, then until the object is still (the real set-up confirms
-    // the grasp with a camera before recording), at most `settle_max`.
-    hand.run((cfg.grasp.settle_time / cfg.sim.dt).round() as usize);
+    // The settle goes on until the object is still (the real set-up confirms the grasp with a
+    // camera before recording), at most `settle_max`.
     let window = ((cfg.grasp.still_window / cfg.sim.dt).round() as usize).max(1);
     let mut settled = cfg.grasp.settle_time;
     let mut still = false;

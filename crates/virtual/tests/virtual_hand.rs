@@ -13,7 +13,7 @@ use proprio_data::io::read_parquet;
 use proprio_data::Role;
 use proprio_hand::session::{close_to_load, release, run_plan, DropDetect, Flow};
 use proprio_hand::{
-    record, run_live, ActionPlan, BusConfig, DxlBus, EndReason, GraspConfig, Hand, HandConfig,
+    record, run_live, ActionPlan, BusConfig, DxlBus, EndReason, GraspProcedure, Hand, HandConfig,
     HandError, LiveOptions, LoopConfig, PlanSource, RecordOptions, Safety, ServoHand, SessionError,
 };
 use proprio_models::RandomForest;
@@ -35,14 +35,15 @@ fn scaled(d: Duration) -> Duration {
     d.div_f64(SPEED)
 }
 
-fn grasp_cfg() -> GraspConfig {
-    let d = GraspConfig::default();
-    GraspConfig {
+fn grasp_cfg() -> GraspProcedure {
+    let d = GraspProcedure::DEFAULT;
+    GraspProcedure {
         close_speed: d.close_speed * SPEED,
-        timeout: scaled(d.timeout),
-        retighten: scaled(d.retighten),
-        settle: scaled(d.settle),
-        tick: scaled(d.tick),
+        close_timeout: d.close_timeout / SPEED,
+        retighten_time: d.retighten_time / SPEED,
+        retighten_min_time: d.retighten_min_time / SPEED,
+        settle_time: d.settle_time / SPEED,
+        tick: d.tick / SPEED,
         ..d
     }
 }
@@ -515,8 +516,8 @@ fn a_grasp_that_never_reaches_the_load_is_no_grasp() {
     let v = virtual_hand("none", 0, FaultPlan::default());
     let mut hand = connect(&v);
     let stop = AtomicBool::new(false);
-    let cfg = GraspConfig {
-        timeout: Duration::from_millis(300),
+    let cfg = GraspProcedure {
+        close_timeout: 0.3,
         ..grasp_cfg()
     };
     match close_to_load(&mut hand, &cfg, &Safety::default(), &stop) {
