@@ -56,10 +56,10 @@ pub struct PortArgs {
     #[arg(long, default_value = "xm430-w350", value_name = "MODEL")]
     pub servo: String,
     /// Reply timeout per status packet (ms)
-    #[arg(long, default_value_t = 50, value_name = "MS")]
+    #[arg(long, default_value_t = BusConfig::DEFAULT.timeout.as_millis() as u64, value_name = "MS")]
     pub timeout_ms: u64,
     /// Retries of a lost or corrupt reply
-    #[arg(long, default_value_t = 2, value_name = "N")]
+    #[arg(long, default_value_t = BusConfig::DEFAULT.retries, value_name = "N")]
     pub retries: u32,
     /// Current limit written to the servos (address 38, in the model's units; default: keep)
     #[arg(long, value_name = "UNITS")]
@@ -90,7 +90,7 @@ pub struct ControlArgs {
     #[arg(long, default_value_t = GraspProcedure::DEFAULT.settle_time, value_name = "S")]
     pub settle: f64,
     /// Control rate (Hz; the paper's 10)
-    #[arg(long, default_value_t = 10.0, value_name = "HZ")]
+    #[arg(long, default_value_t = 1.0 / LoopConfig::DEFAULT.period.as_secs_f64(), value_name = "HZ")]
     pub rate: f64,
     /// Run the whole plan even when the loads fall away (default: a drop ends the episode)
     #[arg(long)]

@@ -56,12 +56,16 @@ pub struct BusConfig {
     pub retries: u32,
 }
 
+impl BusConfig {
+    pub const DEFAULT: BusConfig = BusConfig {
+        timeout: Duration::from_millis(50),
+        retries: 2,
+    };
+}
+
 impl Default for BusConfig {
     fn default() -> Self {
-        BusConfig {
-            timeout: Duration::from_millis(50),
-            retries: 2,
-        }
+        BusConfig::DEFAULT
     }
 }
 

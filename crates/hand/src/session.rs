@@ -72,12 +72,16 @@ pub struct DropDetect {
     pub steps: usize,
 }
 
+impl DropDetect {
+    pub const DEFAULT: DropDetect = DropDetect {
+        load: 0.05,
+        steps: 5,
+    };
+}
+
 impl Default for DropDetect {
     fn default() -> Self {
-        DropDetect {
-            load: 0.05,
-            steps: 5,
-        }
+        DropDetect::DEFAULT
     }
 }
 
@@ -91,13 +95,17 @@ pub struct LoopConfig {
     pub drop: Option<DropDetect>,
 }
 
+impl LoopConfig {
+    pub const DEFAULT: LoopConfig = LoopConfig {
+        period: Duration::from_millis(100),
+        safety: Safety::DEFAULT,
+        drop: Some(DropDetect::DEFAULT),
+    };
+}
+
 impl Default for LoopConfig {
     fn default() -> Self {
-        LoopConfig {
-            period: Duration::from_millis(100),
-            safety: Safety::default(),
-            drop: Some(DropDetect::default()),
-        }
+        LoopConfig::DEFAULT
     }
 }
 
