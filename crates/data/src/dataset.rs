@@ -48,6 +48,8 @@ impl Dataset {
         }
         let mut ids = HashSet::new();
         for e in &episodes {
+            // Episodes may come deserialized, so `Episode::new`'s rules are checked again.
+            e.check()?;
             if e.n_channels != channels.len() {
                 return Err(DataError::Invalid(format!(
                     "episode `{}` has {} channels, the dataset {}",

@@ -4,6 +4,8 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use crate::DataError;
+
 /// What a channel of the hand's state measures (paper §II-B: angles, torques, actions).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -182,25 +184,55 @@ pub struct Episode {
 }
 
 impl Episode {
+    /// An episode of `values.len() / n_channels` states.
+    ///
+    /// Panics if `n_channels` is 0 or `values` do not hold whole states; see
+    /// [`Episode::try_new`].
     pub fn new(
         id: impl Into<String>,
         label: impl Into<String>,
         n_channels: usize,
         values: Vec<f64>,
     ) -> Self {
-        assert!(n_channels > 0, "an episode needs at least one channel");
-        assert_eq!(
-            values.len() % n_channels,
-            0,
-            "values must hold whole states"
-        );
-        Episode {
+        Self::try_new(id, label, n_channels, values).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// [`Episode::new`], or an error when there is no channel or `values` do not hold whole
+    /// states.
+    pub fn try_new(
+        id: impl Into<String>,
+        label: impl Into<String>,
+        n_channels: usize,
+        values: Vec<f64>,
+    ) -> Result<Self, DataError> {
+        let ep = Episode {
             id: id.into(),
             label: label.into(),
             meta: BTreeMap::new(),
             n_channels,
             values,
+        };
+        ep.check()?;
+        Ok(ep)
+    }
+
+    /// Checks what the public fields must agree on: at least one channel and whole states.
+    pub fn check(&self) -> Result<(), DataError> {
+        if self.n_channels == 0 {
+            return Err(DataError::Invalid(format!(
+                "episode `{}` has 0 channels: an episode needs at least one",
+                self.id
+            )));
         }
+        if self.values.len() % self.n_channels != 0 {
+            return Err(DataError::Invalid(format!(
+                "episode `{}` has {} values, not whole states of {} channels",
+                self.id,
+                self.values.len(),
+                self.n_channels
+            )));
+        }
+        Ok(())
     }
 
     pub fn with_meta(mut self, key: impl Into<String>, value: impl Into<String>) -> Self {

@@ -12,8 +12,38 @@ pub enum ModelError {
     /// Serialized model bytes are unreadable.
     #[error("corrupt model: {0}")]
     Corrupt(String),
+    /// Windows that the model cannot predict (shape, inconsistent batch, NaN...).
+    #[error("cannot predict: {0}")]
+    Input(String),
     #[error("{0}")]
     Other(String),
+}
+
+/// Checks that `windows` are a consistent batch ([`Windows::validate`]) of the `(w, c)` shape
+/// a `kind` model was fitted on: the one home of the rule that every `predict_proba` asserts
+/// and [`Classifier::try_predict_proba`] returns as an error.
+pub fn check_input_shape(
+    kind: &str,
+    shape: (usize, usize),
+    windows: &Windows,
+) -> Result<(), ModelError> {
+    if (windows.w, windows.c) != shape {
+        return Err(ModelError::Input(format!(
+            "windows of {} × {} (states × channels), but the {kind} model was fitted on {} × {}",
+            windows.w, windows.c, shape.0, shape.1
+        )));
+    }
+    windows
+        .validate()
+        .map_err(|e| ModelError::Input(e.to_string()))
+}
+
+/// [`check_input_shape`] for `predict_proba`, which returns no `Result`: panics with its
+/// message.
+pub fn assert_input_shape(kind: &str, shape: (usize, usize), windows: &Windows) {
+    if let Err(e) = check_input_shape(kind, shape, windows) {
+        panic!("{e}");
+    }
 }
 
 /// Labelled windows to fit on.
@@ -36,9 +66,7 @@ impl TrainingSet<'_> {
         if w.is_empty() {
             return Err(ModelError::Data("no training windows".into()));
         }
-        if w.data.len() != w.len() * w.dim() {
-            return Err(ModelError::Data("window data has the wrong size".into()));
-        }
+        w.validate().map_err(|e| ModelError::Data(e.to_string()))?;
         if let Some(&bad) = w.labels.iter().find(|&&l| l >= self.n_classes) {
             return Err(ModelError::Data(format!(
                 "label {bad} out of range for {} classes",
@@ -52,11 +80,9 @@ impl TrainingSet<'_> {
                 ));
             }
         }
-        if w.data.iter().any(|v| !v.is_finite()) {
-            return Err(ModelError::Data(
-                "training windows contain NaN or infinite values".into(),
-            ));
-        }
+        w.check_finite().map_err(|e| {
+            ModelError::Data(format!("{e}: clean or drop those steps before training"))
+        })?;
         Ok(())
     }
 
@@ -80,7 +106,30 @@ pub trait Classifier: Send + Sync {
 
     /// Probability distribution of each window: `windows.len() * n_classes` values, row-major;
     /// each row sums to 1.
+    ///
+    /// Panics if the windows are not of [`Classifier::input_shape`] or are an inconsistent
+    /// batch ([`assert_input_shape`]); see [`Classifier::try_predict_proba`] for user data.
     fn predict_proba(&self, windows: &Windows) -> Vec<f64>;
+
+    /// Checks windows before [`Classifier::predict_proba`]: a consistent batch of
+    /// [`Classifier::input_shape`] ([`check_input_shape`]) whose values are all finite (a NaN
+    /// or infinite value would give a meaningless distribution, not an error). No windows at
+    /// all pass: their prediction is empty, and whether that is an error is the caller's to
+    /// say (it knows why there were none, e.g. episodes shorter than the window).
+    fn check_input(&self, windows: &Windows) -> Result<(), ModelError> {
+        check_input_shape(self.kind(), self.input_shape(), windows)?;
+        windows
+            .check_finite()
+            .map_err(|e| ModelError::Input(format!("{e}: only finite values can be predicted")))?;
+        Ok(())
+    }
+
+    /// [`Classifier::predict_proba`] after [`Classifier::check_input`]: an error, never a
+    /// panic, for windows the model cannot predict; `Ok` of an empty vector for no windows.
+    fn try_predict_proba(&self, windows: &Windows) -> Result<Vec<f64>, ModelError> {
+        self.check_input(windows)?;
+        Ok(self.predict_proba(windows))
+    }
 
     /// Predicted class of each window (eq. 4).
     fn predict(&self, windows: &Windows) -> Vec<usize> {

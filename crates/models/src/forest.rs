@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::{Classifier, ModelError, Trainer, TrainingSet};
+use crate::{assert_input_shape, Classifier, ModelError, Trainer, TrainingSet};
 
 /// How many features each split considers (scikit-learn's `max_features`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -483,11 +483,7 @@ impl Classifier for RandomForest {
         (self.w, self.c)
     }
     fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
-        assert_eq!(
-            (windows.w, windows.c),
-            (self.w, self.c),
-            "windows have another shape than the forest was fitted on"
-        );
+        assert_input_shape(self.kind(), self.input_shape(), windows);
         let m = self.n_classes;
         let d = windows.dim();
         let mut out = vec![0.0; windows.len() * m];

@@ -24,7 +24,8 @@ mod svm;
 mod testutil;
 
 pub use classifier::{
-    argmax, balanced_class_weights, Classifier, ModelError, TimeSteps, Trainer, TrainingSet,
+    argmax, assert_input_shape, balanced_class_weights, check_input_shape, Classifier, ModelError,
+    TimeSteps, Trainer, TrainingSet,
 };
 pub use forest::{MaxFeatures, RandomForest, RandomForestParams, RandomForestValidParams};
 pub use minirocket::{

@@ -50,7 +50,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::ridge::{default_alphas, fit_inverse_temperature, ridge_classifier_cv, Standardizer};
-use crate::{Classifier, ModelError, TimeSteps, Trainer, TrainingSet};
+use crate::{
+    assert_input_shape, check_input_shape, Classifier, ModelError, TimeSteps, Trainer, TrainingSet,
+};
 
 /// Length of every kernel: the shortest window MiniRocket reads.
 pub const KERNEL_LENGTH: usize = 9;
@@ -471,13 +473,11 @@ impl MiniRocketTransform {
     }
 
     fn check_shape(&self, windows: &Windows) -> Result<(), ModelError> {
-        if (windows.w, windows.c) != (self.n_timepoints, self.n_channels) {
-            return Err(ModelError::Data(format!(
-                "windows of {} steps × {} channels, but the transform was fitted on {} × {}",
-                windows.w, windows.c, self.n_timepoints, self.n_channels
-            )));
-        }
-        Ok(())
+        check_input_shape(
+            "MiniRocket transform",
+            (self.n_timepoints, self.n_channels),
+            windows,
+        )
     }
 
     fn n_pairs(&self) -> usize {
@@ -589,23 +589,12 @@ fn check_windows(windows: &Windows) -> Result<(), ModelError> {
             windows.w
         )));
     }
-    if windows.c == 0 {
-        return Err(ModelError::Data("windows have no channel".into()));
-    }
-    if windows.data.len() != windows.len() * windows.dim() {
-        return Err(ModelError::Data("window data has the wrong size".into()));
-    }
-    if let Some(pos) = windows.data.iter().position(|v| !v.is_finite()) {
-        let i = pos / windows.dim();
-        let t = (pos % windows.dim()) / windows.c;
-        return Err(ModelError::Data(format!(
-            "window {i} (episode {}, from step {}) has a NaN or infinite value at its step {t}, channel {}: \
-             clean or drop those steps before training",
-            windows.episodes.get(i).copied().unwrap_or(0),
-            windows.starts.get(i).copied().unwrap_or(0),
-            pos % windows.c
-        )));
-    }
+    windows
+        .validate()
+        .map_err(|e| ModelError::Data(e.to_string()))?;
+    windows
+        .check_finite()
+        .map_err(|e| ModelError::Data(format!("{e}: clean or drop those steps before training")))?;
     Ok(())
 }
 
@@ -970,11 +959,7 @@ impl Classifier for MiniRocket {
         self.transform.input_shape()
     }
     fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
-        assert_eq!(
-            (windows.w, windows.c),
-            self.transform.input_shape(),
-            "windows have another shape than MiniRocket was fitted on"
-        );
+        assert_input_shape(self.kind(), self.input_shape(), windows);
         let m = self.n_classes;
         let k = self.classes.len();
         let d = windows.dim();

@@ -34,7 +34,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::linalg::dot;
-use crate::{Classifier, ModelError, Trainer, TrainingSet};
+use crate::{assert_input_shape, Classifier, ModelError, Trainer, TrainingSet};
 
 /// The RBF kernel width `γ` of `exp(-γ‖x - y‖²)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -940,11 +940,7 @@ impl Classifier for Svm {
         (self.w, self.c)
     }
     fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
-        assert_eq!(
-            (windows.w, windows.c),
-            (self.w, self.c),
-            "windows have another shape than the SVM was fitted on"
-        );
+        assert_input_shape(self.kind(), self.input_shape(), windows);
         let m = self.n_classes;
         let d = windows.dim();
         let mut out = vec![0.0; windows.len() * m];

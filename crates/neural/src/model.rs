@@ -2,7 +2,7 @@
 
 use burn::tensor::{Device, Tensor};
 use proprio_data::Windows;
-use proprio_models::{Classifier, ModelError};
+use proprio_models::{assert_input_shape, Classifier, ModelError};
 use serde::{Deserialize, Serialize};
 
 use crate::nets::{AnyNet, Arch};
@@ -77,13 +77,11 @@ impl NeuralClassifier {
     }
 
     /// Raw logits `[n, m]` of the windows (row-major).
+    ///
+    /// Panics if the windows are not of the fitted shape ([`assert_input_shape`]); check them
+    /// first with [`Classifier::check_input`].
     pub fn logits(&self, windows: &Windows) -> Vec<f32> {
-        assert_eq!(
-            (windows.w, windows.c),
-            (self.arch.w, self.arch.c),
-            "window shape differs from the one the {} was fitted on",
-            self.arch.network
-        );
+        assert_input_shape(self.kind(), self.input_shape(), windows);
         let idx: Vec<usize> = (0..windows.len()).collect();
         let mut out = Vec::with_capacity(windows.len() * self.arch.n_classes);
         for chunk in idx.chunks(PREDICT_BATCH) {
@@ -100,11 +98,12 @@ impl NeuralClassifier {
     }
 
     /// Features of every time step of the TCN's last block, `[n, filters, w]` (row-major);
-    /// `None` for other networks.
+    /// `None` for other networks. Panics as [`NeuralClassifier::logits`] does.
     pub fn tcn_features(&self, windows: &Windows) -> Option<Vec<f32>> {
         let AnyNet::Tcn(tcn) = &self.net else {
             return None;
         };
+        assert_input_shape(self.kind(), self.input_shape(), windows);
         let idx: Vec<usize> = (0..windows.len()).collect();
         let x: Tensor<3> = batch_tensor(windows, &idx, &self.dev);
         Some(

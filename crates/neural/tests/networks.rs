@@ -424,3 +424,38 @@ fn concurrent_fits_are_reproducible() {
         }
     });
 }
+
+/// `try_predict_proba` refuses what `predict_proba` would panic on (another shape, an
+/// inconsistent batch) and NaN or infinite values, for every network; it predicts the rest.
+#[test]
+fn try_predict_proba_refuses_bad_windows_of_every_network() {
+    let train = task(4, 21);
+    for network in [Network::Fcnn, Network::Lstm, Network::Tcn] {
+        let model = fit(small(network).epochs(1), &train, 3);
+        let kind = network.kind();
+        let err = |w: &Windows| match model.try_predict_proba(w) {
+            Err(ModelError::Input(m)) => m,
+            other => panic!("{kind}: expected an input error, got {other:?}"),
+        };
+        let m = err(&Windows::new(W + 1, C));
+        assert!(
+            m.contains(&format!("{} × {C}", W + 1)) && m.contains(kind),
+            "{m}"
+        );
+        assert!(err(&Windows::new(W, C + 1)).contains(&format!("fitted on {W} × {C}")));
+        let mut short = train.clone();
+        short.data.pop();
+        assert!(err(&short).contains("values, expected"));
+        let mut nan = train.clone();
+        nan.data[W * C + 3] = f32::NAN;
+        assert!(err(&nan).contains("window 1"), "{kind}");
+        assert_eq!(
+            model.try_predict_proba(&train).unwrap(),
+            model.predict_proba(&train)
+        );
+        assert!(model
+            .try_predict_proba(&Windows::new(W, C))
+            .unwrap()
+            .is_empty());
+    }
+}

@@ -714,6 +714,14 @@ mod tests {
                 assert!(e.contains(&format!("-:{bad_line}")), "stream {name}: {e}");
             }
         }
+        // Without a header the first row is read as one, and named as line 1.
+        for ending in ["\n", "\r\n"] {
+            let e = err(&format!("e1,s,1,1,0.1{ending}e1,s,1,2,0.2{ending}"));
+            assert!(
+                e.contains("dir/x.csv:1, column `ep`") && e.contains("no such column"),
+                "{e}"
+            );
+        }
         // Ragged rows and the header itself, in CRLF.
         let e = err("ep,obj,plan,t,a\r\ne1,s,1,1,0.1\r\ne1,s,1,1\r\n");
         assert!(e.contains("dir/x.csv:3") && e.contains("ragged"), "{e}");

@@ -3,7 +3,8 @@
 //!
 //! * CSV, plain or gzip ([`read_csv`], [`read_csv_from`], and [`CsvStateStream`] for live
 //!   row-by-row input): one row per step, columns named by [`CsvColumns`].
-//! * UEA/UCR `.ts` ([`read_ts`]): the public time-series classification benchmarks.
+//! * UEA/UCR `.ts`, plain or gzip ([`read_ts`]): the public time-series classification
+//!   benchmarks.
 //! * Parquet ([`read_parquet`], [`write_parquet`]): the native, pandas-readable format, which
 //!   restores a dataset exactly; Parquet tables from elsewhere are read like CSV.
 //! * ROS 2 bags, MCAP storage ([`rosbag::read_bag`], behind the `rosbag` feature):
@@ -47,13 +48,13 @@ impl Format {
         }
     }
 
-    /// The format a file name implies: `.csv`, `.csv.gz`, `.ts`, `.parquet` or `.pq`
+    /// The format a file name implies: `.csv`, `.csv.gz`, `.ts`, `.ts.gz`, `.parquet` or `.pq`
     /// (case-insensitive).
     pub fn from_path(p: &Path) -> Option<Format> {
         let name = p.file_name()?.to_string_lossy().to_ascii_lowercase();
         if name.ends_with(".csv") || name.ends_with(".csv.gz") {
             Some(Format::Csv)
-        } else if name.ends_with(".ts") {
+        } else if name.ends_with(".ts") || name.ends_with(".ts.gz") {
             Some(Format::Ts)
         } else if name.ends_with(".parquet") || name.ends_with(".pq") {
             Some(Format::Parquet)
@@ -133,6 +134,46 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DataError> {
     Ok(())
 }
 
+/// Runs a reader built on a third-party parser that panics on some corrupt input (the parquet
+/// and mcap crates assert on inconsistent files), turning a panic into an error that names the
+/// file and keeps the parser's message. The panic is not printed: a thread-local flag tells
+/// the panic hook (installed once, delegating to the one before it otherwise) to stay quiet.
+pub(crate) fn guard_panics<T>(
+    path: &Path,
+    format: &str,
+    read: impl FnOnce() -> Result<T, DataError>,
+) -> Result<T, DataError> {
+    use std::cell::Cell;
+    use std::panic::{self, AssertUnwindSafe};
+    thread_local!(static GUARDED: Cell<bool> = const { Cell::new(false) });
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = panic::take_hook();
+        panic::set_hook(Box::new(move |info| {
+            if !GUARDED.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = GUARDED.with(|g| g.replace(true));
+    // Unwind safety: on a panic, everything `read` built is dropped with the error.
+    let result = panic::catch_unwind(AssertUnwindSafe(read));
+    GUARDED.with(|g| g.set(was));
+    result.unwrap_or_else(|payload| {
+        let why = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no message".into());
+        Err(DataError::at(
+            path,
+            None,
+            None,
+            format!("corrupt {format} file: its reader failed ({why})"),
+        ))
+    })
+}
+
 /// Reads a dataset in any supported format, chosen by `opts.format` or else by extension.
 pub fn read_dataset(path: &Path, opts: &ReadOptions) -> Result<Dataset, DataError> {
     let format = match opts.format.or_else(|| Format::from_path(path)) {
@@ -142,7 +183,7 @@ pub fn read_dataset(path: &Path, opts: &ReadOptions) -> Result<Dataset, DataErro
                 path,
                 None,
                 None,
-                "cannot tell the format from the file name (expected .csv, .csv.gz, .ts, .parquet or .pq): name the format explicitly",
+                "cannot tell the format from the file name (expected .csv, .csv.gz, .ts, .ts.gz, .parquet or .pq): name the format explicitly",
             ))
         }
     };
@@ -166,6 +207,10 @@ mod tests {
         assert_eq!(Format::from_path(Path::new("x.CSV")), Some(Format::Csv));
         assert_eq!(Format::from_path(Path::new("B_TRAIN.ts")), Some(Format::Ts));
         assert_eq!(
+            Format::from_path(Path::new("B_TRAIN.TS.gz")),
+            Some(Format::Ts)
+        );
+        assert_eq!(
             Format::from_path(Path::new("d.parquet")),
             Some(Format::Parquet)
         );
@@ -177,5 +222,18 @@ mod tests {
         assert!("xlsx".parse::<Format>().is_err());
         let e = read_dataset(Path::new("d.json"), &ReadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("d.json"));
+    }
+
+    #[test]
+    fn a_panicking_parser_is_an_error_naming_the_file() {
+        let r: Result<(), DataError> =
+            guard_panics(Path::new("d.parquet"), "Parquet", || panic!("bad dict"));
+        let e = r.unwrap_err().to_string();
+        assert!(
+            e.contains("d.parquet") && e.contains("corrupt Parquet file") && e.contains("bad dict"),
+            "{e}"
+        );
+        // Errors and values pass through.
+        assert_eq!(guard_panics(Path::new("x"), "MCAP", || Ok(3)).unwrap(), 3);
     }
 }

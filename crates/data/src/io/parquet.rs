@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use super::assemble::Table;
 use super::csv::{file_stem, requested_channels, require_label};
-use super::CsvColumns;
+use super::{guard_panics, CsvColumns};
 use crate::{Channel, DataError, Dataset};
 
 /// The file key-value metadata key holding [`NativeMeta`].
@@ -428,6 +428,11 @@ fn fill(
 
 /// Reads a Parquet file: a native one exactly, another one with `cols` naming its columns.
 pub fn read_parquet(path: &Path, cols: &CsvColumns) -> Result<Dataset, DataError> {
+    // The parquet crate panics on some corrupt files (found by tests/properties.rs).
+    guard_panics(path, "Parquet", || read_parquet_unguarded(path, cols))
+}
+
+fn read_parquet_unguarded(path: &Path, cols: &CsvColumns) -> Result<Dataset, DataError> {
     let file = File::open(path).map_err(|e| DataError::io(path, e))?;
     let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| pq_err(path, e))?;
     let native = builder

@@ -26,6 +26,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::guard_panics;
 use crate::{joint_channels, DataError, Dataset, Episode};
 
 /// CDR message definitions (the fields in declaration order, as ROS 2 serializes them).
@@ -153,6 +154,11 @@ fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, DataError> {
     Ok(files)
 }
 
+/// The least record length limit of the MCAP reader (see `read_messages`), 1 MiB: a message
+/// of up to this size reads even from a small compressed file, and a corrupt length costs at
+/// most this much memory (the reader zero-fills what it reserves).
+const RECORD_FLOOR: usize = 1 << 20;
+
 struct Raw {
     topic: String,
     schema: String,
@@ -170,29 +176,62 @@ fn read_messages(
     let mut seen = BTreeMap::new();
     for file in mcap_files(path)? {
         let f = File::open(&file).map_err(|source| DataError::io(&file, source))?;
-        for m in mcap::io::MessageReader::new(BufReader::new(f)) {
-            let m = m.map_err(|e| invalid(&file, format!("not a readable MCAP file: {e}")))?;
-            let schema = m
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default();
-            seen.entry(m.channel.topic.clone())
-                .or_insert_with(|| schema.clone());
-            if topics.contains(&m.channel.topic.as_str()) {
-                out.push(Raw {
-                    topic: m.channel.topic.clone(),
-                    schema,
-                    encoding: m.channel.message_encoding.clone(),
-                    log_time: m.log_time,
-                    data: m.data.into_owned(),
-                });
-            }
+        let size = f
+            .metadata()
+            .map_err(|source| DataError::io(&file, source))?
+            .len();
+        // A record's length is read from the file: without a limit, a corrupt one makes the
+        // reader reserve that much memory and abort the process. No record is longer than its
+        // file, except inside a compressed chunk, hence the floor.
+        let limit = usize::try_from(size)
+            .unwrap_or(usize::MAX)
+            .max(RECORD_FLOOR);
+        // Chunk checksums too: a damaged chunk is an error rather than wrong states (the whole
+        // file is read before any state is used).
+        let options = mcap::sans_io::LinearReaderOptions {
+            validate_chunk_crcs: true,
+            ..Default::default()
         }
+        .with_record_length_limit(limit);
+        let reader = mcap::io::MessageReader::new_with_options(BufReader::new(f), options);
+        // The mcap crate panics on some corrupt files (found by the property tests below).
+        guard_panics(&file, "MCAP", || {
+            read_file(&file, reader, topics, &mut out, &mut seen)
+        })?;
     }
     out.sort_by_key(|r| r.log_time);
     Ok((out, seen))
+}
+
+/// The messages of one MCAP file into `out`, the topics into `seen`.
+fn read_file(
+    file: &Path,
+    reader: mcap::io::MessageReader<BufReader<File>>,
+    topics: &[&str],
+    out: &mut Vec<Raw>,
+    seen: &mut BTreeMap<String, String>,
+) -> Result<(), DataError> {
+    for m in reader {
+        let m = m.map_err(|e| invalid(file, format!("not a readable MCAP file: {e}")))?;
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        seen.entry(m.channel.topic.clone())
+            .or_insert_with(|| schema.clone());
+        if topics.contains(&m.channel.topic.as_str()) {
+            out.push(Raw {
+                topic: m.channel.topic.clone(),
+                schema,
+                encoding: m.channel.message_encoding.clone(),
+                log_time: m.log_time,
+                data: m.data.into_owned(),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn check_type(path: &Path, r: &Raw, want: &str) -> Result<(), DataError> {
@@ -278,11 +317,12 @@ pub fn read_bag(path: &Path, opts: &BagOptions) -> Result<Dataset, DataError> {
             } else {
                 stem.clone()
             };
-            Episode::new(id, opts.label.clone(), n, values)
+            Ok(Episode::try_new(id, opts.label.clone(), n, values)
+                .map_err(|e| invalid(path, e.to_string()))?
                 .with_meta("bag", name.clone())
-                .with_meta("start_ns", times[w[0]].to_string())
+                .with_meta("start_ns", times[w[0]].to_string()))
         })
-        .collect();
+        .collect::<Result<Vec<_>, DataError>>()?;
     Dataset::new(chans, episodes).map_err(|e| invalid(path, e.to_string()))
 }
 
@@ -373,6 +413,12 @@ fn gripper(path: &Path, opts: &BagOptions, msgs: &[Raw]) -> Result<States, DataE
         let data: Vec<f64> = m.data.iter().map(|&x| x as f64).collect();
         if joints.is_empty() {
             joints = (0..data.len()).map(|i| format!("motor{i}")).collect();
+            if joints.is_empty() {
+                return Err(invalid(
+                    path,
+                    format!("message {k} on `{}` has no values", r.topic),
+                ));
+            }
         }
         if data.len() != joints.len() {
             return Err(invalid(
@@ -503,5 +549,126 @@ mod tests {
             e.contains("/joint_states (sensor_msgs/msg/JointState)"),
             "{e}"
         );
+    }
+
+    /// A valid bag of both kinds of topic, as bytes, its chunks compressed or not.
+    fn valid_bag(dir: &Path, compression: Option<mcap::Compression>) -> Vec<u8> {
+        let p = dir.join("valid.mcap");
+        let arr = |v: &[f32]| {
+            msg::encode(&msg::Float32MultiArray {
+                layout: msg::MultiArrayLayout::default(),
+                data: v.to_vec(),
+            })
+            .unwrap()
+        };
+        write_bag(
+            &p,
+            compression,
+            &[
+                (
+                    "/joint_states",
+                    msg::JOINT_STATE,
+                    1,
+                    js(&["a", "b"], &[0.1, 0.2], &[1.0, 2.0]),
+                ),
+                (
+                    "/joint_states",
+                    msg::JOINT_STATE,
+                    2,
+                    js(&["a", "b"], &[0.3, 0.4], &[3.0, 4.0]),
+                ),
+                (
+                    GRIPPER_LOAD_TOPIC,
+                    msg::FLOAT32_MULTI_ARRAY,
+                    1,
+                    arr(&[5.0, 6.0]),
+                ),
+                (
+                    GRIPPER_POS_TOPIC,
+                    msg::FLOAT32_MULTI_ARRAY,
+                    2,
+                    arr(&[0.5, 0.6]),
+                ),
+            ],
+        );
+        std::fs::read(&p).unwrap()
+    }
+
+    /// Reads `bytes` as a bag through both topics: an error or a valid dataset.
+    fn read_both(dir: &Path, bytes: &[u8]) -> Result<(), proptest::test_runner::TestCaseError> {
+        let p = dir.join("x.mcap");
+        std::fs::write(&p, bytes).unwrap();
+        for topic in ["/joint_states", "/none"] {
+            let mut o = BagOptions::new("obj");
+            o.topic = topic.into();
+            if let Ok(ds) = read_bag(&p, &o) {
+                let again = Dataset::with_classes(ds.channels, ds.classes, ds.episodes);
+                proptest::prop_assert!(again.is_ok(), "{:?}", again.err());
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn empty_gripper_messages_are_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("empty.mcap");
+        let empty = msg::encode(&msg::Float32MultiArray::default()).unwrap();
+        write_bag(
+            &p,
+            None,
+            &[
+                (
+                    GRIPPER_LOAD_TOPIC,
+                    msg::FLOAT32_MULTI_ARRAY,
+                    1,
+                    empty.clone(),
+                ),
+                (GRIPPER_POS_TOPIC, msg::FLOAT32_MULTI_ARRAY, 2, empty),
+            ],
+        );
+        let e = read_bag(&p, &BagOptions::new("obj"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("message 0 on `/gripper/load` has no values"),
+            "{e}"
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Arbitrary bytes, with and without MCAP's magic in front, give an error.
+        #[test]
+        fn arbitrary_bytes_are_an_error(
+            bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..512)
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            read_both(dir.path(), &bytes)?;
+            let mut magic = b"\x89MCAP0\r\n".to_vec();
+            magic.extend_from_slice(&bytes);
+            read_both(dir.path(), &magic)?;
+        }
+
+        /// A valid bag (chunks plain or zstd) with one byte flipped, or cut short, gives an
+        /// error or a valid dataset.
+        #[test]
+        fn damaged_bags_are_an_error(
+            at in 0usize..100_000,
+            mask in 1u8..=255,
+            cut in proptest::prelude::any::<bool>(),
+            zstd in proptest::prelude::any::<bool>(),
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let mut bytes = valid_bag(dir.path(), zstd.then_some(mcap::Compression::Zstd));
+            let i = at % bytes.len();
+            if cut {
+                bytes.truncate(i);
+            } else {
+                bytes[i] ^= mask;
+            }
+            read_both(dir.path(), &bytes)?;
+        }
     }
 }

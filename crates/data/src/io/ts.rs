@@ -11,6 +11,8 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
+use super::csv::sniff_gzip;
+
 use crate::{Channel, DataError, Dataset, Episode, Role};
 
 fn flag(path: &Path, line: u64, key: &str, v: &str) -> Result<bool, DataError> {
@@ -26,10 +28,13 @@ fn flag(path: &Path, line: u64, key: &str, v: &str) -> Result<bool, DataError> {
     }
 }
 
-/// Reads a `.ts` file into a dataset of [`Role::Signal`] channels.
+/// Reads a `.ts` file (plain or gzip, recognised by its magic bytes) into a dataset of
+/// [`Role::Signal`] channels. Errors name the line as an editor shows it (1-based, counting
+/// the header, comments and blank lines; LF or CRLF endings).
 pub fn read_ts(path: &Path) -> Result<Dataset, DataError> {
     let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
-    let reader = BufReader::with_capacity(1 << 20, file);
+    let input = sniff_gzip(file).map_err(|e| DataError::io(path, e))?;
+    let reader = BufReader::with_capacity(1 << 20, input);
     let at =
         |line: u64, column: Option<&str>, msg: String| DataError::at(path, Some(line), column, msg);
 
@@ -41,9 +46,18 @@ pub fn read_ts(path: &Path) -> Result<Dataset, DataError> {
     let mut n_dims: Option<usize> = None;
     let mut any_line = false;
 
-    for (i, line) in reader.lines().enumerate() {
+    // Split on `\n` as bytes rather than `lines()`, so that text that is not UTF-8 is
+    // reported at its line.
+    for (i, line) in reader.split(b'\n').enumerate() {
         let lineno = i as u64 + 1;
         let line = line.map_err(|e| DataError::io(path, e))?;
+        let line = std::str::from_utf8(&line).map_err(|e| {
+            at(
+                lineno,
+                None,
+                format!("not UTF-8 text (byte {} of the line)", e.valid_up_to() + 1),
+            )
+        })?;
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
             any_line |= !line.is_empty();
@@ -333,5 +347,88 @@ mod tests {
         assert!(read_ts(&p).unwrap_err().to_string().contains("empty file"));
         let e = err("");
         assert!(e.contains("t.ts:9") && e.contains("no series"), "{e}");
+    }
+
+    /// Lines as an editor shows them (1-based; header, comments and blank lines counted):
+    /// with the full header and without any, LF and CRLF, plain and gzipped, early and late.
+    #[test]
+    fn error_lines_are_the_editors_for_lf_crlf_and_gzip() {
+        use std::io::Write;
+        let dir = tempfile::tempdir().unwrap();
+        // HEAD is 9 lines; a blank line and a comment inside the data count too.
+        for bad_line in [10usize, 13, 100] {
+            let mut lines: Vec<String> = HEAD.lines().map(str::to_string).collect();
+            while lines.len() + 1 < bad_line {
+                lines.push(match lines.len() % 7 {
+                    3 => String::new(),
+                    5 => "# note".into(),
+                    _ => "1,2:3,4:a".into(),
+                });
+            }
+            lines.push("1,2:3,x:b".into());
+            lines.push("1,2:3,4:a".into());
+            for (ending, name) in [("\n", "lf"), ("\r\n", "crlf")] {
+                let text = lines.join(ending) + ending;
+                let want = format!(":{bad_line}, column `dim_1`");
+                let plain = dir.path().join(format!("{name}{bad_line}.ts"));
+                std::fs::write(&plain, &text).unwrap();
+                let e = read_ts(&plain).unwrap_err().to_string();
+                assert!(
+                    e.contains(&want) && e.contains("`x`"),
+                    "{name} {bad_line}: {e}"
+                );
+                let gz = dir.path().join(format!("{name}{bad_line}.ts.gz"));
+                let mut enc = flate2::write::GzEncoder::new(
+                    std::fs::File::create(&gz).unwrap(),
+                    flate2::Compression::default(),
+                );
+                enc.write_all(text.as_bytes()).unwrap();
+                enc.finish().unwrap();
+                let e = read_ts(&gz).unwrap_err().to_string();
+                assert!(e.contains(&want), "gzip {name} {bad_line}: {e}");
+                assert_eq!(read_ts(&gz).ok(), read_ts(&plain).ok());
+            }
+        }
+        // Without a header: the first series is line 1, and the error says what is missing.
+        for ending in ["\n", "\r\n"] {
+            let p = dir.path().join("bare.ts");
+            std::fs::write(&p, format!("# only data{ending}{ending}1,2:3,4:a{ending}")).unwrap();
+            let e = read_ts(&p).unwrap_err().to_string();
+            assert!(
+                e.contains("bare.ts:3") && e.contains("header line before `@data`"),
+                "{e}"
+            );
+            std::fs::write(
+                &p,
+                format!("@problemName p{ending}@data{ending}1,2:a{ending}"),
+            )
+            .unwrap();
+            let e = read_ts(&p).unwrap_err().to_string();
+            assert!(e.contains("bare.ts:2") && e.contains("@classLabel"), "{e}");
+        }
+        // Text that is not UTF-8 is reported at its line, not as an I/O error.
+        let p = dir.path().join("latin1.ts");
+        std::fs::write(&p, [HEAD.as_bytes(), b"1,2:3,4:a\n\xe9\n"].concat()).unwrap();
+        let e = read_ts(&p).unwrap_err().to_string();
+        assert!(e.contains("latin1.ts:11") && e.contains("not UTF-8"), "{e}");
+    }
+
+    #[test]
+    fn gzip_and_plain_give_the_same_dataset() {
+        use std::io::Write;
+        let dir = tempfile::tempdir().unwrap();
+        let text = format!("{HEAD}1,2:3,4:a\n5,6:7,8:b\n");
+        let plain = dir.path().join("p.ts");
+        std::fs::write(&plain, &text).unwrap();
+        let gz = dir.path().join("p.ts.gz");
+        let mut enc = flate2::write::GzEncoder::new(
+            std::fs::File::create(&gz).unwrap(),
+            flate2::Compression::default(),
+        );
+        enc.write_all(text.as_bytes()).unwrap();
+        enc.finish().unwrap();
+        let ds = read_ts(&plain).unwrap();
+        assert_eq!(ds.len(), 2);
+        assert_eq!(read_ts(&gz).unwrap(), ds);
     }
 }
