@@ -2,8 +2,10 @@
 
 use clap::Args;
 use proprio_data::io::{CsvColumns, Format, ReadOptions};
+use proprio_recognition::calibration::CALIBRATION_HELD_OUT;
 use proprio_recognition::{
-    ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference, WindowFeatures,
+    CalibrationSplit, ClassWeight, FeatureSet, FilterChoice, PipelineConfig, Reference, StopRule,
+    WindowFeatures,
 };
 
 /// How to read a data file. The reader is chosen by extension (.csv, .csv.gz, .ts, .parquet).
@@ -122,6 +124,72 @@ impl PipelineArgs {
             window_features: self.window_features,
             seed: self.seed,
         }
+    }
+}
+
+/// The vote's calibrator (fitted while training).
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Certainty")]
+pub struct CalibrationArgs {
+    /// Fraction of the training episodes (of the groups, with --group-col) held out to
+    /// calibrate the vote's certainty; the model is then trained on all of them. 0: none
+    #[arg(long, default_value_t = CALIBRATION_HELD_OUT, value_name = "F")]
+    pub calibration_held_out: f64,
+    /// K ≥ 2: hold out each of K parts of the training episodes (groups) in turn instead,
+    /// so that every one calibrates (K more fits)
+    #[arg(long, default_value_t = CalibrationSplit::default().folds, value_name = "K")]
+    pub calibration_folds: usize,
+}
+
+impl CalibrationArgs {
+    /// The split, holding out whole groups of `group` when given.
+    pub fn split(&self, group: Option<&str>) -> CalibrationSplit {
+        CalibrationSplit {
+            fraction: self.calibration_held_out,
+            group: group.map(str::to_string),
+            folds: self.calibration_folds,
+        }
+    }
+}
+
+/// Stopping early and answering `unknown`, on the (calibrated) certainty of the vote.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Certainty")]
+pub struct StopArgs {
+    /// Stop an episode at the first step whose calibrated certainty reaches P (1: never)
+    #[arg(long, value_name = "P")]
+    pub stop_at: Option<f64>,
+    /// ... but not before K windows have voted
+    #[arg(long, default_value_t = StopRule::DEFAULT_MIN_WINDOWS, value_name = "K")]
+    pub min_windows: usize,
+    /// Answer `unknown` while the calibrated certainty is below P
+    #[arg(long, value_name = "P")]
+    pub reject_below: Option<f64>,
+}
+
+impl StopArgs {
+    pub fn rule(&self) -> Result<StopRule, proprio_recognition::RecognitionError> {
+        StopRule::new(self.stop_at, self.min_windows, self.reject_below)
+    }
+}
+
+/// How `eval` and `cv` report the vote's certainty.
+#[derive(Args, Debug, Clone)]
+#[command(next_help_heading = "Certainty")]
+pub struct CertaintyReportArgs {
+    /// The accuracy–earliness curve stops no episode before K windows
+    #[arg(long, default_value_t = StopRule::DEFAULT_MIN_WINDOWS, value_name = "K")]
+    pub min_windows: usize,
+    /// Write the reliability diagram (reliability.png) and the accuracy–earliness curve
+    /// (early.png) into DIR
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<std::path::PathBuf>,
+}
+
+impl CertaintyReportArgs {
+    /// Checks `--min-windows` as a stop would.
+    pub fn check(&self) -> Result<(), proprio_recognition::RecognitionError> {
+        StopRule::new(None, self.min_windows, None).map(|_| ())
     }
 }
 

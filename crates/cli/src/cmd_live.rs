@@ -8,7 +8,7 @@ use anyhow::{bail, Context};
 use proprio_data::io::write_parquet;
 use proprio_hand::live::LiveStep;
 use proprio_hand::{LiveOptions, SessionError};
-use proprio_recognition::Bundle;
+use proprio_recognition::{Bundle, StopRule};
 
 use crate::cmd_hand::{
     connect, describe, plans, print_timing, stop_flag, ControlArgs, Exit, PortArgs,
@@ -29,12 +29,16 @@ pub struct LiveArgs {
     /// Default: random primitives of ±1° per step
     #[arg(long, value_name = "FILE")]
     pub plan: Option<PathBuf>,
-    /// Stop once the vote's certainty reaches P (1 or more: run the whole plan)
-    #[arg(long, default_value_t = 0.9, value_name = "P")]
-    pub threshold: f64,
+    /// Stop at the first step whose calibrated certainty reaches P (1: run the whole plan;
+    /// `--threshold` is its former name). Models without a calibrator use the raw vote share
+    #[arg(long, visible_alias = "threshold", default_value_t = LiveOptions::default().threshold.unwrap_or(1.0), value_name = "P")]
+    pub stop_at: f64,
     /// ... but not before K windows have voted
-    #[arg(long, default_value_t = 5, value_name = "K")]
+    #[arg(long, default_value_t = LiveOptions::default().min_windows, value_name = "K")]
     pub min_windows: usize,
+    /// Answer `unknown` when the calibrated certainty at the end is below P
+    #[arg(long, value_name = "P")]
+    pub reject_below: Option<f64>,
     /// Actions of a random plan, or the most of a file's plan
     #[arg(long, value_name = "N")]
     pub steps: Option<usize>,
@@ -139,11 +143,16 @@ pub fn live(args: &LiveArgs) -> Exit {
     let plan = plans(&args.plan, args.steps, args.seed)?
         .plan(0)
         .context("no action plan")?;
+    let rule = StopRule::new(Some(args.stop_at), args.min_windows, args.reject_below)?;
+    if let Some(note) = bundle.calibration_note() {
+        eprintln!("note: {note}");
+    }
     let opts = LiveOptions {
         grasp: args.control.grasp()?,
         control: args.control.control()?,
-        threshold: (args.threshold < 1.0).then_some(args.threshold),
-        min_windows: args.min_windows.max(1),
+        threshold: rule.stop_at.filter(|&p| p < 1.0),
+        min_windows: rule.min_windows,
+        reject_below: rule.reject_below,
         label: args.label.clone(),
         ..LiveOptions::default()
     };
@@ -210,15 +219,43 @@ pub fn live(args: &LiveArgs) -> Exit {
                 .join(", ")
         );
     }
+    let kind = if rec.calibrator.is_some() {
+        "calibrated certainty"
+    } else {
+        "certainty (raw vote share)"
+    };
     match &report.last {
-        Some(o) => eprintln!(
-            "result: {} with certainty {:.3} after {} states ({} windows); ended: {}",
-            rec.classes[o.prediction],
-            o.certainty,
-            report.episode.len(),
-            o.windows,
-            report.end.as_str()
-        ),
+        Some(o) => {
+            eprintln!(
+                "result: {} with certainty {:.3}{} after {} states ({} windows); ended: {}",
+                report.answer.as_deref().unwrap_or("-"),
+                o.certainty,
+                o.calibrated
+                    .map(|c| format!(" (calibrated {c:.3})"))
+                    .unwrap_or_default(),
+                report.episode.len(),
+                o.windows,
+                report.end.as_str()
+            );
+            if report.end == proprio_hand::EndReason::Certain {
+                eprintln!(
+                    "stopped early at step {}: {kind} {:.3} ≥ --stop-at {} after {} windows (≥ --min-windows {})",
+                    o.step,
+                    o.decision_certainty(),
+                    args.stop_at,
+                    o.windows,
+                    args.min_windows
+                );
+            }
+            if report.answer.as_deref() == Some("unknown") {
+                eprintln!(
+                    "unknown object: {kind} {:.3} < --reject-below {} (the vote's best guess: {})",
+                    o.decision_certainty(),
+                    args.reject_below.unwrap_or(0.0),
+                    rec.classes[o.prediction]
+                );
+            }
+        }
         None => eprintln!(
             "result: no prediction ({} states, the window needs {}); ended: {}",
             report.episode.len(),

@@ -1,26 +1,59 @@
 //! `proprio recognize`: step by step, as the hand would in real time, one line per step, from
-//! a data file or CSV rows on standard input.
+//! a data file or CSV rows on standard input; optionally stopping an episode once the vote is
+//! sure enough (`--stop-at`) and answering `unknown` while it is not (`--reject-below`).
 
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use proprio_data::io::CsvStateStream;
+use proprio_recognition::{Recognizer, StepOutput, StopRule};
 
-use crate::args::DataArgs;
+use crate::args::{DataArgs, StopArgs};
 use crate::common::{load, load_model, model_columns};
+
+/// The CSV line of one step, and whether the episode stops there.
+fn step_line(rec: &Recognizer, rule: &StopRule, episode: &str, o: &StepOutput) -> (String, bool) {
+    let c = o.decision_certainty();
+    let predicted = if rule.rejects(c) {
+        "unknown"
+    } else {
+        rec.classes[o.prediction].as_str()
+    };
+    let calibrated = o.calibrated.map(|v| format!("{v:.6}")).unwrap_or_default();
+    let line = format!(
+        "{episode},{},{predicted},{:.6},{calibrated}",
+        o.step, o.certainty
+    );
+    let stop = rule.stops(c, o.windows);
+    if stop {
+        eprintln!(
+            "episode {episode}: stopped at step {} after {} windows: {} certainty {c:.3} ≥ --stop-at {}; answer {predicted}",
+            o.step,
+            o.windows,
+            if o.calibrated.is_some() { "calibrated" } else { "raw" },
+            rule.stop_at.unwrap_or(1.0),
+        );
+    }
+    (line, stop)
+}
 
 pub fn recognize(
     model: &Path,
     data: &Path,
     episode: Option<&str>,
+    stop: &StopArgs,
     columns: &DataArgs,
 ) -> Result<()> {
+    let rule = stop.rule()?;
     let bundle = load_model(model)?;
+    if let Some(note) = bundle.calibration_note() {
+        eprintln!("note: {note}");
+    }
     let rec = &bundle.recognizer;
     let out = io::stdout();
     let mut out = BufWriter::new(out.lock());
-    writeln!(out, "episode,step,predicted,certainty")?;
+    writeln!(out, "episode,step,predicted,certainty,calibrated")?;
     if data.as_os_str() == "-" {
         let names: Vec<String> = rec
             .preprocessor
@@ -36,22 +69,22 @@ pub fn recognize(
         )?;
         let mut current: Option<Option<String>> = None;
         let mut s = rec.stream();
+        let mut stopped = false;
         for row in stream {
             let (id, state) = row?;
             if current.as_ref() != Some(&id) {
                 // A new episode id starts a new vote and a new reference state.
                 s = rec.stream();
                 current = Some(id.clone());
+                stopped = false;
+            }
+            if stopped {
+                continue;
             }
             if let Some(o) = s.push(&state)? {
-                writeln!(
-                    out,
-                    "{},{},{},{:.6}",
-                    id.as_deref().unwrap_or("-"),
-                    o.step,
-                    rec.classes[o.prediction],
-                    o.certainty
-                )?;
+                let (line, stop) = step_line(rec, &rule, id.as_deref().unwrap_or("-"), &o);
+                writeln!(out, "{line}")?;
+                stopped = stop;
                 // A live pipe wants each line as it comes.
                 out.flush()?;
             }
@@ -84,11 +117,11 @@ pub fn recognize(
                 .with_context(|| format!("episode `{}`", ep.id))?
             {
                 any = true;
-                writeln!(
-                    out,
-                    "{},{},{},{:.6}",
-                    ep.id, o.step, rec.classes[o.prediction], o.certainty
-                )?;
+                let (line, stop) = step_line(rec, &rule, &ep.id, &o);
+                writeln!(out, "{line}")?;
+                if stop {
+                    break;
+                }
             }
         }
     }

@@ -3,9 +3,9 @@
 use std::path::Path;
 
 use anyhow::Result;
-use proprio_recognition::{train as fit, Bundle, Source, TrainSummary};
+use proprio_recognition::{train_calibrated, Bundle, Source, TrainSummary};
 
-use crate::args::{DataArgs, PipelineArgs};
+use crate::args::{CalibrationArgs, DataArgs, PipelineArgs};
 use crate::common::{load, warn_skipped};
 use crate::model_args::ModelArgs;
 use crate::progress::spinner;
@@ -15,14 +15,18 @@ pub fn train(
     out: &Path,
     model: &ModelArgs,
     pipeline: &PipelineArgs,
+    calibration: &CalibrationArgs,
     columns: &DataArgs,
 ) -> Result<()> {
     let cfg = pipeline.config();
+    // Held-out plans calibrate for plans the model never saw, as `cv --group-col` tests.
+    let split = calibration.split(columns.group_cols.first().map(String::as_str));
     let spec = model.spec();
     let trainer = proprio_zoo::trainer(&spec, &cfg, &model.runtime()?)?;
     // Refuse bad settings before reading the data.
     cfg.validate()?;
     cfg.check_trainer(trainer.as_ref())?;
+    split.validate()?;
     let ds = load(data, columns)?;
     // Networks draw their own per-epoch bar.
     let pb = if spec.kind.is_network() {
@@ -36,11 +40,21 @@ pub fn train(
             cfg.stride
         ))
     };
-    let result = fit(&ds, &cfg, trainer.as_ref());
+    let result = train_calibrated(&ds, &cfg, trainer.as_ref(), &split);
     pb.finish_and_clear();
-    let (recognizer, summary) = result?;
+    let (recognizer, summary, calibration) = result?;
     warn_skipped(summary.skipped_short, cfg.window);
     print_filter_search(&summary);
+    match (&recognizer.calibrator, &calibration.skipped) {
+        (Some(c), _) => eprintln!(
+            "calibrated the vote's certainty on {} episodes ({}; isotonic, {} bands of windows)",
+            c.held_out_episodes,
+            c.held_out_by,
+            c.bands.len()
+        ),
+        (None, Some(why)) => eprintln!("warning: no calibrator: {why}"),
+        (None, None) => {}
+    }
     let bundle = Bundle {
         recognizer,
         source: Source {

@@ -25,7 +25,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use args::{DataArgs, PipelineArgs};
+use args::{CalibrationArgs, CertaintyReportArgs, DataArgs, PipelineArgs, StopArgs};
 use model_args::ModelArgs;
 
 /// Recognize the object an underactuated hand holds from its actuator signals alone
@@ -72,6 +72,8 @@ enum Command {
         #[command(flatten)]
         pipeline: PipelineArgs,
         #[command(flatten)]
+        calibration: CalibrationArgs,
+        #[command(flatten)]
         columns: DataArgs,
     },
     /// Score a model on labelled episodes: single windows and the majority vote
@@ -89,6 +91,8 @@ enum Command {
         #[arg(long)]
         json: bool,
         #[command(flatten)]
+        report: CertaintyReportArgs,
+        #[command(flatten)]
         columns: DataArgs,
     },
     /// Cross-validate with whole groups (e.g. action plans) held out
@@ -105,10 +109,21 @@ enum Command {
         /// Print exactly one JSON object
         #[arg(long)]
         json: bool,
+        /// Open set: leave each object out of training in turn and score how well the
+        /// certainty tells its episodes from the known objects' (AUROC)
+        #[arg(long)]
+        open_set: bool,
+        /// With --open-set: the certainty below which an episode is called unknown
+        #[arg(long, value_name = "P", default_value_t = proprio_recognition::cv::OPEN_SET_REJECT_BELOW)]
+        reject_below: f64,
+        #[command(flatten)]
+        report: CertaintyReportArgs,
         #[command(flatten)]
         model: ModelArgs,
         #[command(flatten)]
         pipeline: PipelineArgs,
+        #[command(flatten)]
+        calibration: CalibrationArgs,
         #[command(flatten)]
         columns: DataArgs,
     },
@@ -142,6 +157,8 @@ enum Command {
         #[arg(long, value_name = "ID")]
         episode: Option<String>,
         #[command(flatten)]
+        stop: StopArgs,
+        #[command(flatten)]
         columns: DataArgs,
     },
 }
@@ -169,30 +186,42 @@ fn main() -> ExitCode {
             out,
             model,
             pipeline,
+            calibration,
             columns,
-        } => cmd_train::train(&data, &out, &model, &pipeline, &columns),
+        } => cmd_train::train(&data, &out, &model, &pipeline, &calibration, &columns),
         Command::Eval {
             model,
             data,
             vote_windows,
             json,
+            report,
             columns,
-        } => cmd_eval::eval(&model, &data, vote_windows, json, &columns),
+        } => cmd_eval::eval(&model, &data, vote_windows, json, &report, &columns),
         Command::Cv {
             data,
             folds,
             vote_windows,
             json,
+            open_set,
+            reject_below,
+            report,
             model,
             pipeline,
+            calibration,
             columns,
         } => cmd_eval::cv(
-            &data,
-            folds,
-            vote_windows,
-            json,
+            &cmd_eval::CvArgs {
+                data,
+                folds,
+                vote_windows,
+                json,
+                open_set,
+                reject_below,
+                report,
+            },
             &model,
             &pipeline,
+            &calibration,
             &columns,
         ),
         Command::Simulate(args) => cmd_sim::simulate(&args),
@@ -208,8 +237,9 @@ fn main() -> ExitCode {
             model,
             data,
             episode,
+            stop,
             columns,
-        } => cmd_recognize::recognize(&model, &data, episode.as_deref(), &columns),
+        } => cmd_recognize::recognize(&model, &data, episode.as_deref(), &stop, &columns),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

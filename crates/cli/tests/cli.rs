@@ -197,7 +197,7 @@ fn train_eval_json_and_recognize() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let lines: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
-    assert_eq!(lines[0], "episode,step,predicted,certainty");
+    assert_eq!(lines[0], "episode,step,predicted,certainty,calibrated");
     assert_eq!(lines.len(), 1 + 21, "one line per step from step w-1 on");
     assert!(lines[1].starts_with("wide1,19,"));
 

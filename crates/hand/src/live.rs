@@ -1,7 +1,10 @@
 //! Live recognition on a hand (paper §IV-E, on hardware): grasp, run an action plan at 10 Hz,
 //! feed every state to the [`StreamingRecognizer`], stop once the majority vote is certain
 //! enough (or the plan ends, the object drops, Ctrl-C, a fault), open the hand, and report the
-//! episode, the last prediction and the loop's timing.
+//! episode, the last prediction and the loop's timing. "Certain" is the model's calibrated
+//! certainty when its file has a calibrator, the raw vote share otherwise ([`StopRule`]).
+//!
+//! [`StreamingRecognizer`]: proprio_recognition::StreamingRecognizer
 //!
 //! The hand gives angles (rad), torques (N·m) and the applied actions (rad per step); the
 //! model's channels are fed from them by name, or else by role and order (see
@@ -14,7 +17,7 @@ use std::time::Duration;
 
 use proprio_data::plan::ActionPlan;
 use proprio_data::{Channel, Episode};
-use proprio_recognition::{Recognizer, StepOutput};
+use proprio_recognition::{Recognizer, StepOutput, StopRule};
 
 use crate::hand::{Hand, HandState};
 use crate::session::{
@@ -27,10 +30,12 @@ use crate::session::{
 pub struct LiveOptions {
     pub grasp: GraspProcedure,
     pub control: LoopConfig,
-    /// Stop once the vote's certainty reaches this (`None`: run the whole plan).
+    /// Stop once the vote's (calibrated) certainty reaches this (`None`: run the whole plan).
     pub threshold: Option<f64>,
     /// ... after at least this many windows voted.
     pub min_windows: usize,
+    /// Answer `unknown` when the last certainty is below this.
+    pub reject_below: Option<f64>,
     /// Label of the saved episode (the true object, if known; default `unknown`).
     pub label: Option<String>,
     /// How long opening the hand may take before the torque goes off anyway.
@@ -43,7 +48,8 @@ impl Default for LiveOptions {
             grasp: GraspProcedure::default(),
             control: LoopConfig::default(),
             threshold: Some(0.9),
-            min_windows: 5,
+            min_windows: StopRule::DEFAULT_MIN_WINDOWS,
+            reject_below: None,
             label: None,
             release_timeout: Duration::from_secs(3),
         }
@@ -73,6 +79,8 @@ pub struct LiveReport {
     pub grasp: Option<Grasp>,
     /// The recognizer's last output.
     pub last: Option<StepOutput>,
+    /// Its answer: the predicted class, or `unknown` below [`LiveOptions::reject_below`].
+    pub answer: Option<String>,
     pub end: EndReason,
     /// The fault that ended the session, if one did (the hand was released: torque off).
     pub error: Option<SessionError>,
@@ -102,6 +110,7 @@ pub fn run_live<H: Hand + ?Sized>(
         channels,
         grasp: None,
         last: None,
+        answer: None,
         end: EndReason::NoGrasp,
         error: None,
         release_error: None,
@@ -120,6 +129,11 @@ pub fn run_live<H: Hand + ?Sized>(
             report.release_error = release(hand, &[], opts.release_timeout).err();
             return Ok(report);
         }
+    };
+    let rule = StopRule {
+        stop_at: opts.threshold,
+        min_windows: opts.min_windows,
+        reject_below: opts.reject_below,
     };
     let mut stream = rec.stream();
     let mut last: Option<StepOutput> = None;
@@ -149,9 +163,9 @@ pub fn run_live<H: Hand + ?Sized>(
                 output: out.as_ref(),
                 distribution: stream.vote().distribution(),
             });
-            let certain = out.as_ref().is_some_and(|o| {
-                opts.threshold.is_some_and(|p| o.certainty >= p) && o.windows >= opts.min_windows
-            });
+            let certain = out
+                .as_ref()
+                .is_some_and(|o| rule.stops(o.decision_certainty(), o.windows));
             if out.is_some() {
                 last = out;
             }
@@ -190,6 +204,14 @@ pub fn run_live<H: Hand + ?Sized>(
         ep = ep
             .with_meta("predicted", rec.classes[o.prediction].clone())
             .with_meta("certainty", format!("{:.6}", o.certainty));
+        if let Some(c) = o.calibrated {
+            ep = ep.with_meta("calibrated", format!("{c:.6}"));
+        }
+        report.answer = Some(if rule.rejects(o.decision_certainty()) {
+            "unknown".into()
+        } else {
+            rec.classes[o.prediction].clone()
+        });
     }
     report.episode = ep;
     report.last = last;

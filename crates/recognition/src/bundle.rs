@@ -11,6 +11,7 @@ use std::path::Path;
 use proprio_models::{Classifier, ModelError};
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::VoteCalibrator;
 use crate::pipeline::{PipelineConfig, Recognizer, TrainSummary};
 use crate::preprocess::Preprocessor;
 use crate::RecognitionError;
@@ -49,6 +50,9 @@ struct Header {
     pipeline: Option<PipelineConfig>,
     #[serde(default)]
     model: Option<serde_json::Value>,
+    // Absent from files written before votes were calibrated, and when none was fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    calibrator: Option<VoteCalibrator>,
 }
 
 /// A recognizer with its provenance, as stored in a model file.
@@ -76,6 +80,7 @@ impl Bundle {
             summary: self.summary.clone(),
             pipeline: self.pipeline.clone(),
             model: self.model.clone(),
+            calibrator: r.calibrator.clone(),
         };
         let header = serde_json::to_vec_pretty(&header).expect("header serializes");
         let payload = r.classifier.to_bytes();
@@ -171,11 +176,25 @@ impl Bundle {
                 preprocessor: header.preprocessor,
                 window: header.window,
                 classifier,
+                calibrator: header.calibrator,
             },
             source: header.source,
             summary: header.summary,
             pipeline: header.pipeline,
             model: header.model,
+        })
+    }
+}
+
+impl Bundle {
+    /// What to tell the user when the model has no calibrator: its certainties are the raw
+    /// vote shares (eq. 6), which no stop or reject threshold should be read as a probability.
+    pub fn calibration_note(&self) -> Option<String> {
+        self.recognizer.calibrator.is_none().then(|| {
+            "this model file has no calibrator (written before proprio calibrated its votes, \
+             or trained without held-out episodes): certainties are the raw vote shares; \
+             retrain it to calibrate them"
+                .to_string()
         })
     }
 }

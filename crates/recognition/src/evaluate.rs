@@ -5,6 +5,7 @@ use proprio_data::Dataset;
 use serde::Serialize;
 use serde_json::json;
 
+use crate::certainty::{early_curve, CalibrationReport, EarlyReport, StopRule, VoteTrace};
 use crate::metrics::{accuracy, balanced_accuracy, confusion};
 use crate::pipeline::{build_windows, Recognizer};
 use crate::vote::MajorityVote;
@@ -42,6 +43,14 @@ pub struct Evaluation {
     /// Episodes shorter than the window, not scored.
     pub skipped_short: usize,
     pub episodes: Vec<EpisodeResult>,
+    /// Calibration of the vote after 1, 5, 10 and 25 windows.
+    pub calibration: CalibrationReport,
+    /// Stopping early at each threshold (with [`StopRule::DEFAULT_MIN_WINDOWS`]; recompute
+    /// with [`early_curve`] for another).
+    pub early: EarlyReport,
+    /// Every episode's vote after each window: what the two reports above are made of.
+    #[serde(skip)]
+    pub traces: Vec<VoteTrace>,
 }
 
 impl Evaluation {
@@ -60,8 +69,30 @@ impl Evaluation {
                 "vote_balanced_accuracy": self.vote_balanced_accuracy,
             },
             "confusion": self.confusion,
+            "calibration": calibration_json(&self.calibration),
+            "early": self.early.points,
+            "early_certainty": self.early.certainty,
+            "early_min_windows": self.early.min_windows,
+            "fixed_vote_hm": self.early.fixed_vote.hm,
+            "fixed_vote": {
+                "windows": crate::certainty::FIXED_VOTE_WINDOWS,
+                "accuracy": self.early.fixed_vote.accuracy,
+                "earliness": self.early.fixed_vote.earliness,
+            },
         })
     }
+}
+
+/// The `calibration` object of `eval --json` (`null` lists without a calibrator).
+pub fn calibration_json(c: &CalibrationReport) -> serde_json::Value {
+    json!({
+        "windows": c.windows,
+        "episodes": c.episodes,
+        "ece_raw": c.ece_raw,
+        "ece_calibrated": c.ece_calibrated,
+        "brier_raw": c.brier_raw,
+        "brier_calibrated": c.brier_calibrated,
+    })
 }
 
 /// Scores `rec` on every episode of `ds` (all `z − w + 1` windows of each).
@@ -84,6 +115,7 @@ pub fn evaluate(
     let mut win_truth = Vec::new();
     let mut win_pred = Vec::new();
     let mut episodes = Vec::new();
+    let mut traces = Vec::new();
     let mut skipped_short = 0;
     // Chunks of episodes bound the memory of windows at stride 1.
     const CHUNK: usize = 64;
@@ -91,11 +123,13 @@ pub fn evaluate(
         let chunk_labels = &labels[ci * CHUNK..ci * CHUNK + chunk.len()];
         let set = build_windows(&rec.preprocessor, chunk, chunk_labels, &map, rec.window, 1);
         skipped_short += set.skipped_short;
-        let probs = rec.predict_proba(&set.windows);
+        let probs = rec.predict_proba(&set.windows)?;
         let mut votes: Vec<MajorityVote> = (0..chunk.len()).map(|_| MajorityVote::new(m)).collect();
         let mut hits = vec![(0usize, 0usize); chunk.len()];
+        let mut per: Vec<Vec<f64>> = vec![Vec::new(); chunk.len()];
         for (j, p) in probs.chunks(m).enumerate() {
             let e = set.windows.episodes[j];
+            per[e].extend_from_slice(p);
             let pred = proprio_models::argmax(p);
             let truth = chunk_labels[e];
             win_truth.push(truth);
@@ -109,6 +143,16 @@ pub fn evaluate(
             }
         }
         for (e, vote) in votes.iter().enumerate() {
+            if !per[e].is_empty() {
+                traces.push(VoteTrace::new(
+                    &per[e],
+                    m,
+                    Some(chunk_labels[e]),
+                    chunk[e].len(),
+                    rec.window,
+                    rec.calibrator.as_ref(),
+                ));
+            }
             if let Some(pred) = vote.prediction() {
                 episodes.push(EpisodeResult {
                     id: chunk[e].id.clone(),
@@ -142,6 +186,9 @@ pub fn evaluate(
         confusion: confusion(&ep_truth, &ep_pred, m),
         skipped_short,
         episodes,
+        calibration: CalibrationReport::new(&traces),
+        early: early_curve(&traces, StopRule::DEFAULT_MIN_WINDOWS),
+        traces,
     })
 }
 
@@ -181,7 +228,7 @@ pub fn episode_scores(
     for chunk in ds.episodes.chunks(CHUNK) {
         let labels = vec![0usize; chunk.len()];
         let set = build_windows(&rec.preprocessor, chunk, &labels, &map, rec.window, 1);
-        let probs = rec.predict_proba(&set.windows);
+        let probs = rec.predict_proba(&set.windows)?;
         let mut per: Vec<Vec<f64>> = vec![Vec::new(); chunk.len()];
         for (j, p) in probs.chunks(m).enumerate() {
             per[set.windows.episodes[j]].extend_from_slice(p);

@@ -9,9 +9,13 @@
 //! | success rates, confusion matrix | [`evaluate`](evaluate::evaluate), [`metrics`] |
 //! | cross-validation by plan | [`cv`] |
 //! | the trained model as one file | [`Bundle`] |
+//! | not in the paper: a calibrated certainty, stopping early, unknown objects | [`calibration`], [`certainty`], [`cv::open_set`] |
 
 pub mod bundle;
+pub mod calibration;
+pub mod certainty;
 pub mod cv;
+pub mod distance;
 mod error;
 pub mod evaluate;
 pub mod filter;
@@ -22,6 +26,8 @@ mod stream;
 mod vote;
 
 pub use bundle::{Bundle, Decoder, Source};
+pub use calibration::{train_calibrated, CalibrationSplit, VoteCalibrator};
+pub use certainty::{early_curve, CalibrationReport, EarlyReport, StopRule, VoteTrace};
 pub use error::{Fix, RecognitionError};
 pub use evaluate::{episode_scores, evaluate, EpisodeScores, Evaluation};
 pub use filter::LowPass;

@@ -9,11 +9,13 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::VoteCalibrator;
 use crate::filter::{LowPass, LowPassSpec};
 use crate::preprocess::{
     select, FeatureSet, FilterChoice, Preprocessor, Reference, WindowFeatures,
 };
 use crate::stream::StreamingRecognizer;
+use crate::vote::MajorityVote;
 use crate::{Fix, RecognitionError};
 
 /// How to weight classes in training (`--class-weight`).
@@ -173,6 +175,9 @@ pub struct Recognizer {
     pub preprocessor: Preprocessor,
     pub window: usize,
     pub classifier: Box<dyn Classifier>,
+    /// The vote's calibrator ([`crate::calibration`]); `None` in files written before it, or
+    /// trained without held-out episodes.
+    pub calibrator: Option<VoteCalibrator>,
 }
 
 /// Windows of a dataset for a recognizer, with what was skipped.
@@ -188,6 +193,7 @@ impl std::fmt::Debug for Recognizer {
             .field("classes", &self.classes)
             .field("window", &self.window)
             .field("preprocessor", &self.preprocessor)
+            .field("calibrated", &self.calibrator.is_some())
             .finish()
     }
 }
@@ -229,9 +235,17 @@ impl Recognizer {
         ))
     }
 
-    /// Probability distributions of windows (`len × m`).
-    pub fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
-        self.classifier.predict_proba(windows)
+    /// Probability distributions of windows (`len × m`); windows of another shape than the
+    /// classifier's, or with a value that is not finite, are an error.
+    pub fn predict_proba(&self, windows: &Windows) -> Result<Vec<f64>, RecognitionError> {
+        Ok(self.classifier.try_predict_proba(windows)?)
+    }
+
+    /// The calibrated certainty of a vote, with a calibrator.
+    pub fn calibrated(&self, vote: &MajorityVote) -> Option<f64> {
+        self.calibrator
+            .as_ref()
+            .map(|c| c.certainty(vote.certainty(), vote.count()))
     }
 
     /// A streaming recognizer fed one raw state (the model's channels, in order) at a time.
@@ -358,6 +372,7 @@ fn fit_with_filter(
             preprocessor: pre,
             window: cfg.window,
             classifier,
+            calibrator: None,
         },
         set,
     ))

@@ -21,8 +21,17 @@ pub struct StepOutput {
     pub prediction: usize,
     /// Its certainty: top vote sum divided by the number of windows.
     pub certainty: f64,
+    /// The certainty calibrated (with the model's calibrator).
+    pub calibrated: Option<f64>,
     /// Number of windows voted so far.
     pub windows: usize,
+}
+
+impl StepOutput {
+    /// The certainty a stop or a reject compares: calibrated when the model can.
+    pub fn decision_certainty(&self) -> f64 {
+        self.calibrated.unwrap_or(self.certainty)
+    }
 }
 
 /// Feeds raw states (the model's channels, in its order) through the recognizer.
@@ -89,7 +98,7 @@ impl<'a> StreamingRecognizer<'a> {
         win.labels.push(0);
         win.episodes.push(0);
         win.starts.push(step + 1 - w);
-        let p = self.rec.predict_proba(&win);
+        let p = self.rec.predict_proba(&win)?;
         if self.max_windows.is_none_or(|k| self.vote.count() < k) {
             self.vote.add(&p)?;
         }
@@ -97,6 +106,7 @@ impl<'a> StreamingRecognizer<'a> {
             step,
             prediction: self.vote.prediction().unwrap_or_else(|| argmax(&p)),
             certainty: self.vote.certainty(),
+            calibrated: self.rec.calibrated(&self.vote),
             windows: self.vote.count(),
             probabilities: p,
         }))

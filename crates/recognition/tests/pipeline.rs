@@ -199,6 +199,7 @@ fn cross_validation_sums_the_folds_confusions() {
         &config(),
         &CentroidTrainer,
         None,
+        &proprio_recognition::CalibrationSplit::default(),
         |_, _| {},
     )
     .unwrap();
@@ -240,7 +241,7 @@ fn streaming_gives_the_same_probabilities_as_offline_windows() {
     let test = dataset(1, 30);
     let ep = &test.episodes[0];
     let offline = rec.windows(&test.subset(&[0]), 1).unwrap().windows;
-    let probs = rec.predict_proba(&offline);
+    let probs = rec.predict_proba(&offline).unwrap();
     let map = rec.preprocessor.channel_map(&test.channels).unwrap();
     let mut stream = rec.stream();
     let mut outputs = Vec::new();
@@ -357,7 +358,9 @@ fn bundle_round_trip_and_corruption() {
     };
     let (rec, summary) = train(&dataset(3, 40), &cfg, &CentroidTrainer).unwrap();
     let test = dataset(2, 40);
-    let before = rec.predict_proba(&rec.windows(&test, 1).unwrap().windows);
+    let before = rec
+        .predict_proba(&rec.windows(&test, 1).unwrap().windows)
+        .unwrap();
     let bundle = Bundle {
         recognizer: rec,
         source: Source::default(),
@@ -371,7 +374,8 @@ fn bundle_round_trip_and_corruption() {
     let back = Bundle::load(&path, &[decode]).unwrap();
     let after = back
         .recognizer
-        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
+        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows)
+        .unwrap();
     assert_eq!(before, after);
     assert_eq!(back.recognizer.preprocessor.channels.len(), 3);
     assert_eq!(back.pipeline.as_ref(), Some(&cfg));
@@ -442,7 +446,9 @@ fn with_header(bytes: &[u8], header: &serde_json::Value) -> Vec<u8> {
 fn bundles_without_a_stored_pipeline_still_load() {
     let (rec, summary) = train(&dataset(3, 40), &config(), &CentroidTrainer).unwrap();
     let test = dataset(1, 40);
-    let before = rec.predict_proba(&rec.windows(&test, 1).unwrap().windows);
+    let before = rec
+        .predict_proba(&rec.windows(&test, 1).unwrap().windows)
+        .unwrap();
     let bytes = Bundle {
         recognizer: rec,
         source: Source::default(),
@@ -462,7 +468,8 @@ fn bundles_without_a_stored_pipeline_still_load() {
     assert_eq!(back.source.settings[0], ("window".into(), "10".into()));
     let after = back
         .recognizer
-        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows);
+        .predict_proba(&back.recognizer.windows(&test, 1).unwrap().windows)
+        .unwrap();
     assert_eq!(before, after);
 }
 
