@@ -491,6 +491,57 @@ fn basic_motions_rf_reaches_095() {
     assert!(acc >= 0.95, "BasicMotions RF test accuracy {acc}");
 }
 
+/// The README's neural BasicMotions figures, through the binary (train, then eval on TEST):
+/// FC-NN on window statistics with its defaults, LSTM and TCN on raw windows at reduced epochs
+/// (15 and 50 of 100: measured 1.000 each in release, 8 s and 10 s), all at least 0.95.
+#[test]
+fn basic_motions_networks_reach_095_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = shared("uea/BasicMotions/BasicMotions_TRAIN.ts");
+    let test = shared("uea/BasicMotions/BasicMotions_TEST.ts");
+    for (net, features, epochs) in [
+        ("fcnn", "stats", None),
+        ("lstm", "raw", Some("15")),
+        ("tcn", "raw", Some("50")),
+    ] {
+        let model = dir.path().join(format!("bm-{net}.proprio"));
+        let mut args = vec![
+            "train",
+            "--data",
+            train.to_str().unwrap(),
+            "--out",
+            model.to_str().unwrap(),
+            "--features",
+            "signal",
+            "--reference",
+            "none",
+            "--window",
+            "100",
+            "--window-features",
+            features,
+            "--model",
+            net,
+        ];
+        if let Some(e) = epochs {
+            args.extend(["--epochs", e]);
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{net}: {}", stderr(&o));
+        let o = run(&[
+            "eval",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            test.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(o.status.success(), "{net}: {}", stderr(&o));
+        let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+        let acc = j["windows"]["accuracy"].as_f64().unwrap();
+        assert!(acc >= 0.95, "BasicMotions {net} test accuracy {acc}");
+    }
+}
+
 /// A ROS 2 bag written by independent tooling (Python `rosbags`) converts to Parquet.
 #[test]
 fn convert_ros2_bag() {
