@@ -180,3 +180,62 @@ fn unknown_experiments_are_named_in_the_error() {
         vec![Experiment::Table1, Experiment::Real]
     );
 }
+
+/// The README's cache claims: a changed protocol gets a cache of its own (nothing of the other
+/// reused), and a run interrupted after some units resumes with exactly the missing ones (here
+/// a unit whose model and scores are deleted: refitted alone, the others untouched, the numbers
+/// the same).
+#[test]
+fn a_changed_protocol_gets_its_own_cache_and_a_cut_run_refits_only_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let only = [Experiment::Table1];
+    let first = reproduce(opts(&out, None), &only).unwrap();
+    let caches = |out: &Path| -> Vec<std::path::PathBuf> {
+        let mut v: Vec<_> = std::fs::read_dir(out.join("cache"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        v.sort();
+        v
+    };
+    let first_cache = caches(&out).remove(0);
+    let mut changed = opts(&out, None);
+    changed.protocol.repeats = 1;
+    reproduce(changed, &only).unwrap();
+    let both = caches(&out);
+    assert_eq!(both.len(), 2, "{both:?}");
+
+    assert!(both.contains(&first_cache));
+
+    // Resume: take one model out of the first cache, as if the run had stopped before it.
+    let models = first_cache.join("models");
+    let mut files: Vec<_> = std::fs::read_dir(&models)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    // a unit is done once its scores are cached: a cut run has neither for the unit it was on
+    let gone = files[0].clone();
+    let key = gone.file_stem().unwrap().to_string_lossy().into_owned();
+    let score = first_cache.join("scores").join(format!("{key}.json"));
+    std::fs::remove_file(&gone).unwrap();
+    std::fs::remove_file(&score).unwrap();
+    let stamp = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let kept: Vec<_> = files[1..].iter().map(|p| (p.clone(), stamp(p))).collect();
+    let again = reproduce(opts(&out, None), &only).unwrap();
+    assert!(
+        gone.exists() && score.exists(),
+        "the missing unit was not refitted"
+    );
+    for (p, t) in kept {
+        assert_eq!(stamp(&p), t, "{} was refitted", p.display());
+    }
+    let records = |s: &proprio_experiments::Summary| -> Vec<String> {
+        s.experiments
+            .iter()
+            .flat_map(|e| e.records.iter().map(|r| format!("{r:?}")))
+            .collect()
+    };
+    assert_eq!(records(&first), records(&again));
+}
