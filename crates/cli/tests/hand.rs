@@ -518,6 +518,64 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
     hand.stop();
 }
 
+/// Without `--reset-wait`, `record` prompts before each episode and grasps only once Enter is
+/// pressed on its terminal (here a pseudo-terminal as its standard input).
+#[test]
+fn record_waits_for_enter_before_each_grasp() {
+    use std::io::Write as _;
+    let _turn = one_hand_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let hand = VirtualHandProcess::start(dir.path(), &["--object", "cyl30", "--speed", "2"]);
+    let (mut terminal, slave) = serial2::SerialPort::pair().unwrap();
+    let tty = {
+        use std::os::unix::io::AsRawFd;
+        std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd())).unwrap()
+    };
+    let stdin = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&tty)
+        .unwrap();
+    let out = dir.path().join("rec.parquet");
+    let mut child = proprio()
+        .args(["record", "--port", hand.port(), "--label", "cyl30"])
+        .args(["--episodes", "2", "--steps", "20", "--out"])
+        .arg(&out)
+        .args(FAST)
+        .stdin(Stdio::from(stdin))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines_of(&mut child);
+    let wait_for = |what: &str| loop {
+        let l = rx
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|_| panic!("no line with `{what}`"));
+        if l.contains(what) {
+            break;
+        }
+    };
+    for k in 1..=2 {
+        wait_for(&format!(
+            "episode {k}/2: put `cyl30` between the fingers and press Enter"
+        ));
+        // Nothing happens until Enter: no episode saved, the hand's torque still off.
+        assert!(
+            rx.recv_timeout(Duration::from_millis(1500)).is_err(),
+            "record went on without Enter"
+        );
+        assert_eq!(hand.torques(), [0, 0]);
+        terminal.write_all(b"\n").unwrap();
+        wait_for("saved ");
+    }
+    wait_for("recorded 2 episodes");
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(read_parquet(&out, &Default::default()).unwrap().len(), 2);
+    hand.stop();
+}
+
 #[test]
 fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
     let _turn = one_hand_at_a_time();
