@@ -2,69 +2,18 @@
 //! calibration and accuracy–earliness reports, `recognize --stop-at / --reject-below`,
 //! `cv --open-set`, old model files, and bad thresholds.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_proprio"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+mod common;
+use common::*;
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// Objects whose loads grow at different rates under the same motion, each episode with its
-/// own offset and a noisy rate (so that some episodes are hard); plans 0, 1, 2.
+/// [`write_objects_csv`] with a wobble of each episode's rate, 40 steps each; plans 0, 1, 2.
 fn write_csv(dir: &Path, name: &str, objects: &[(&str, f64)], n: usize, seed: u64) -> PathBuf {
-    let p = dir.join(name);
-    let mut f = std::fs::File::create(&p).unwrap();
-    writeln!(f, "ep,obj,plan,pos1,pos2,load1,load2").unwrap();
-    for (obj, slope) in objects {
-        for k in 0..n {
-            let off = 10.0 * k as f64;
-            // A deterministic per-episode wobble of the rate.
-            let r = ((k as f64 + 1.0) * (seed as f64 + 1.7) * 12.9898).sin() * 0.6;
-            for t in 0..40 {
-                let t = t as f64;
-                let wiggle = (t * 0.7 + k as f64).sin() * 0.05;
-                writeln!(
-                    f,
-                    "{obj}{k},{obj},{},{},{},{},{}",
-                    k % 3,
-                    off + 0.01 * t,
-                    off - 0.01 * t,
-                    off + (slope + r) * 0.02 * t + wiggle,
-                    off + (slope + r) * 0.03 * t - wiggle
-                )
-                .unwrap();
-            }
-        }
-    }
-    p
+    write_objects_csv(dir, name, objects, n, 40, Some(seed))
 }
 
 const TWO: [(&str, f64); 2] = [("wide", 2.0), ("narrow", 1.0)];
-
-const COLS: [&str; 10] = [
-    "--episode-col",
-    "ep",
-    "--label-col",
-    "obj",
-    "--angle-cols",
-    "pos1,pos2",
-    "--torque-cols",
-    "load1,load2",
-    "--group-col",
-    "plan",
-];
 
 const SMALL: [&str; 6] = ["--window", "20", "--stride", "5", "--trees", "20"];
 

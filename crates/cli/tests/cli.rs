@@ -2,70 +2,22 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 
-fn proprio() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_proprio"))
-}
+mod common;
+use common::*;
 
-fn run(args: &[&str]) -> Output {
-    proprio().args(args).output().expect("runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn shared(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel)
-}
-
-/// Two objects on a little hand: "wide" loads twice as fast as "narrow" under the same motion;
-/// each episode has its own offset (a session bias).
+/// Two objects on a little hand: "wide" loads twice as fast as "narrow" under the same motion.
 fn write_csv(dir: &Path, name: &str, n_per_class: usize, len: usize) -> PathBuf {
-    let p = dir.join(name);
-    let mut f = std::fs::File::create(&p).unwrap();
-    writeln!(f, "ep,obj,plan,pos1,pos2,load1,load2").unwrap();
-    for (obj, slope) in [("wide", 2.0), ("narrow", 1.0)] {
-        for k in 0..n_per_class {
-            let off = 10.0 * k as f64;
-            for t in 0..len {
-                let t = t as f64;
-                let wiggle = (t * 0.7 + k as f64).sin() * 0.05;
-                writeln!(
-                    f,
-                    "{obj}{k},{obj},{},{},{},{},{}",
-                    k % 3,
-                    off + 0.01 * t,
-                    off - 0.01 * t,
-                    off + slope * 0.02 * t + wiggle,
-                    off + slope * 0.03 * t - wiggle
-                )
-                .unwrap();
-            }
-        }
-    }
-    p
+    write_objects_csv(
+        dir,
+        name,
+        &[("wide", 2.0), ("narrow", 1.0)],
+        n_per_class,
+        len,
+        None,
+    )
 }
-
-const COLS: [&str; 10] = [
-    "--episode-col",
-    "ep",
-    "--label-col",
-    "obj",
-    "--angle-cols",
-    "pos1,pos2",
-    "--torque-cols",
-    "load1,load2",
-    "--group-col",
-    "plan",
-];
 
 fn train_small(dir: &Path) -> PathBuf {
     let data = write_csv(dir, "train.csv", 6, 40);
@@ -92,13 +44,6 @@ fn help_lists_only_real_commands() {
     for cmd in ["convert", "train", "eval", "cv", "recognize"] {
         assert!(s.contains(cmd), "{cmd} missing from --help");
     }
-}
-
-/// The model file's JSON header (layout: recognition's bundle.rs).
-fn bundle_header(model: &Path) -> serde_json::Value {
-    let b = std::fs::read(model).unwrap();
-    let n = u64::from_le_bytes(b[16..24].try_into().unwrap()) as usize;
-    serde_json::from_slice(&b[24..24 + n]).unwrap()
 }
 
 #[test]

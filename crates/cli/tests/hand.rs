@@ -17,17 +17,8 @@ use proprio_models::RandomForest;
 use proprio_recognition::{train, Bundle, PipelineConfig, Source, WindowFeatures};
 use proprio_sim::{select_objects, simulate, SimOptions};
 
-fn proprio() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_proprio"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{proprio, stderr, stdout};
 
 /// Files shared by the tests: a model trained on simulated episodes of two round objects
 /// (11.5 and 50 mm across) under one fixed plan, the plan as CSV, and a simulator override that
@@ -522,11 +513,10 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
 /// pressed on its terminal (here a pseudo-terminal as its standard input).
 #[test]
 fn record_waits_for_enter_before_each_grasp() {
-    use std::io::Write as _;
     let _turn = one_hand_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let hand = VirtualHandProcess::start(dir.path(), &["--object", "cyl30", "--speed", "2"]);
-    let (mut terminal, slave) = serial2::SerialPort::pair().unwrap();
+    let (terminal, slave) = serial2::SerialPort::pair().unwrap();
     let tty = {
         use std::os::unix::io::AsRawFd;
         std::fs::read_link(format!("/proc/self/fd/{}", slave.as_raw_fd())).unwrap()

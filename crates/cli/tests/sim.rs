@@ -3,11 +3,10 @@
 //! test set well above chance.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn proprio() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_proprio"))
-}
+mod common;
+use common::proprio;
 
 fn run(args: &[&str]) -> Output {
     let o = proprio().args(args).output().expect("runs");
