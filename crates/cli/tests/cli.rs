@@ -400,51 +400,17 @@ fn same_seed_same_model_file() {
     assert_ne!(files[0], files[2]);
 }
 
+/// The README's BasicMotions figures, through the binary (train, then eval on TEST): the RF on
+/// raw windows and their statistics, the FC-NN on statistics with its defaults, LSTM and TCN on
+/// raw windows at reduced epochs (15 and 50 of 100: measured 1.000 each in release, 8 s and
+/// 10 s), all at least 0.95.
 #[test]
-fn basic_motions_rf_reaches_095() {
-    let dir = tempfile::tempdir().unwrap();
-    let model = dir.path().join("bm.proprio");
-    let train = shared("uea/BasicMotions/BasicMotions_TRAIN.ts");
-    let test = shared("uea/BasicMotions/BasicMotions_TEST.ts");
-    let o = run(&[
-        "train",
-        "--data",
-        train.to_str().unwrap(),
-        "--out",
-        model.to_str().unwrap(),
-        "--features",
-        "signal",
-        "--reference",
-        "none",
-        "--window",
-        "100",
-        "--window-features",
-        "raw+stats",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(&[
-        "eval",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        test.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
-    let acc = j["windows"]["accuracy"].as_f64().unwrap();
-    assert!(acc >= 0.95, "BasicMotions RF test accuracy {acc}");
-}
-
-/// The README's neural BasicMotions figures, through the binary (train, then eval on TEST):
-/// FC-NN on window statistics with its defaults, LSTM and TCN on raw windows at reduced epochs
-/// (15 and 50 of 100: measured 1.000 each in release, 8 s and 10 s), all at least 0.95.
-#[test]
-fn basic_motions_networks_reach_095_through_the_cli() {
+fn basic_motions_models_reach_095_through_the_cli() {
     let dir = tempfile::tempdir().unwrap();
     let train = shared("uea/BasicMotions/BasicMotions_TRAIN.ts");
     let test = shared("uea/BasicMotions/BasicMotions_TEST.ts");
     for (net, features, epochs) in [
+        ("rf", "raw+stats", None),
         ("fcnn", "stats", None),
         ("lstm", "raw", Some("15")),
         ("tcn", "raw", Some("50")),
