@@ -69,12 +69,17 @@ impl LiveView {
         let mut out = std::io::stdout().lock();
         if !self.tty {
             let _ = match s.output {
+                // the calibrated certainty last (empty without a calibrator)
                 Some(o) => writeln!(
                     out,
-                    "{},{},{:.6},{}",
-                    s.step, self.classes[o.prediction], o.certainty, o.windows
+                    "{},{},{:.6},{},{}",
+                    s.step,
+                    self.classes[o.prediction],
+                    o.certainty,
+                    o.windows,
+                    o.calibrated.map(|c| format!("{c:.6}")).unwrap_or_default()
                 ),
-                None => writeln!(out, "{},,,0", s.step),
+                None => writeln!(out, "{},,,0,", s.step),
             };
             let _ = out.flush();
             return;
@@ -82,8 +87,15 @@ impl LiveView {
         let mut text = String::new();
         let head = match s.output {
             Some(o) => format!(
-                "step {:4}/{}  windows {:4}  prediction \x1b[1m{}\x1b[0m  certainty {:.3}",
-                s.step, self.steps, o.windows, self.classes[o.prediction], o.certainty
+                "step {:4}/{}  windows {:4}  prediction \x1b[1m{}\x1b[0m  certainty {:.3}{}",
+                s.step,
+                self.steps,
+                o.windows,
+                self.classes[o.prediction],
+                o.certainty,
+                o.calibrated
+                    .map(|c| format!(" (calibrated {c:.3})"))
+                    .unwrap_or_default()
             ),
             None => format!(
                 "step {:4}/{}  collecting the first window: {}/{} states",
@@ -191,7 +203,7 @@ pub fn live(args: &LiveArgs) -> Exit {
         opts.grasp.load_threshold
     );
     if !tty {
-        println!("step,predicted,certainty,windows");
+        println!("step,predicted,certainty,windows,calibrated");
     }
     let mut view = LiveView {
         tty,

@@ -294,8 +294,8 @@ fn live_recognizes_the_object_in_the_virtual_hand_and_saves_the_episode() {
     // Not a terminal: one CSV line per step, the prediction from the first whole window on.
     let out = stdout(&o);
     let lines: Vec<&str> = out.lines().collect();
-    assert_eq!(lines[0], "step,predicted,certainty,windows");
-    assert_eq!(lines[1], "0,,,0");
+    assert_eq!(lines[0], "step,predicted,certainty,windows,calibrated");
+    assert_eq!(lines[1], "0,,,0,");
     assert!(lines[30].starts_with("29,circular"), "{}", lines[30]);
     let last: Vec<&str> = lines.last().unwrap().split(',').collect();
     assert_eq!(last[1], "circular-140", "{out}");
