@@ -168,7 +168,7 @@ signals?\"): with one pre-defined plan a Random Forest on angles and torques rea
 training episodes per object, where the paper's reaches 94 %. Replayed from the recordings, \
 the simulated lag and load follow the real ones better than predicting no motion on the \
 held-out plan, but the loads sit at the wrong level and scale, so that a forest trained on \
-replays gets 26 % (balanced) on the real hand (experiment 11). The \
+replays does much worse on the real hand than on replays (experiment 11 gives both). The \
 `quick` protocol trains on far less (see the provenance): fewer episodes, one training \
 window per episode, few epochs, so the networks are undertrained and the curves are noisy. \
 The real recordings (experiment 10) are another hand's data with six other objects, long \
