@@ -61,39 +61,83 @@ pub(crate) fn sniff_gzip<R: Read>(mut r: R) -> io::Result<MaybeGz<R>> {
     })
 }
 
-/// The sniffed input with its first line read ahead, and whether that line ends in CRLF.
-pub(crate) type Lined<R> = Peeked<MaybeGz<R>>;
+/// The sniffed input, its line endings turned into LF ([`CrlfToLf`]).
+pub(crate) type Lined<R> = CrlfToLf<MaybeGz<R>>;
 
-/// Reads ahead to the end of the first line (at most 1 MiB) and puts it back. The csv crate
-/// counts a CRLF record's line before its `\n`, so every data row of a CRLF file would be
-/// reported one line early; [`LineFix`] adds that line back.
-fn sniff_lines<R: Read>(mut r: MaybeGz<R>) -> io::Result<(Lined<R>, LineFix)> {
-    let mut head = Vec::new();
-    let mut buf = [0u8; 8192];
-    while !head.contains(&b'\n') && head.len() < (1 << 20) {
-        match r.read(&mut buf) {
-            Ok(0) => break,
-            Ok(k) => head.extend_from_slice(&buf[..k]),
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    let crlf = head
-        .iter()
-        .position(|&b| b == b'\n')
-        .is_some_and(|i| i > 0 && head[i - 1] == b'\r');
-    Ok((Cursor::new(head).chain(r), LineFix(crlf as u64)))
+/// Turns every CRLF into LF as it reads. The csv crate counts a CRLF record's line before its
+/// `\n`, so the rows after a CRLF line would be reported one line early; with LF only, its
+/// lines are an editor's whatever mix of endings a file has. (A lone CR stays as it is.)
+pub(crate) struct CrlfToLf<R> {
+    inner: R,
+    buf: Box<[u8]>,
+    start: usize,
+    end: usize,
+    /// A CR was read last and is held back until the next byte says whether it ends a line.
+    cr: bool,
 }
 
-/// What to add to the csv crate's line of a record after the header to get the line an
-/// editor shows (1-based, the header line 1).
-#[derive(Debug, Clone, Copy)]
-struct LineFix(u64);
-
-impl LineFix {
-    fn line(self, pos: Option<&csv::Position>) -> u64 {
-        pos.map_or(0, |p| p.line() + self.0)
+impl<R: Read> CrlfToLf<R> {
+    pub(crate) fn new(inner: R) -> Self {
+        CrlfToLf {
+            inner,
+            buf: vec![0; 1 << 16].into_boxed_slice(),
+            start: 0,
+            end: 0,
+            cr: false,
+        }
     }
+}
+
+impl<R: Read> Read for CrlfToLf<R> {
+    fn read(&mut self, out: &mut [u8]) -> io::Result<usize> {
+        if out.is_empty() {
+            return Ok(0);
+        }
+        let mut n = 0;
+        loop {
+            if self.start == self.end {
+                let k = self.inner.read(&mut self.buf)?;
+                if k == 0 {
+                    if self.cr {
+                        self.cr = false;
+                        out[n] = b'\r';
+                        n += 1;
+                    }
+                    return Ok(n);
+                }
+                self.start = 0;
+                self.end = k;
+            }
+            while self.start < self.end && n < out.len() {
+                let b = self.buf[self.start];
+                if self.cr {
+                    self.cr = false;
+                    if b != b'\n' {
+                        // a lone CR: give it back, then look at `b` again
+                        out[n] = b'\r';
+                        n += 1;
+                        continue;
+                    }
+                } else if b == b'\r' {
+                    self.cr = true;
+                    self.start += 1;
+                    continue;
+                }
+                out[n] = b;
+                n += 1;
+                self.start += 1;
+            }
+            // Only a held-back CR so far: read on rather than report an end of file.
+            if n > 0 {
+                return Ok(n);
+            }
+        }
+    }
+}
+
+/// The line an editor shows (1-based, the header line 1) of a record's position.
+fn line_of(pos: Option<&csv::Position>) -> u64 {
+    pos.map_or(0, |p| p.line())
 }
 
 /// The id of the single episode of a file without an episode column: its name without
@@ -127,8 +171,8 @@ pub(crate) fn parse_value(b: &[u8]) -> Result<f64, String> {
     }
 }
 
-fn csv_error(path: &Path, e: csv::Error, fix: LineFix) -> DataError {
-    let line = e.position().map(|p| fix.line(Some(p)));
+fn csv_error(path: &Path, e: csv::Error) -> DataError {
+    let line = e.position().map(|p| line_of(Some(p)));
     match e.into_kind() {
         csv::ErrorKind::Io(io) => DataError::io(path, io),
         other => DataError::at(path, line, None, format!("malformed CSV: {other:?}")),
@@ -143,10 +187,7 @@ struct Header {
 
 impl Header {
     fn read<R: Read>(rdr: &mut csv::Reader<R>, path: &Path) -> Result<Self, DataError> {
-        // The header is the first line: nothing to fix.
-        let rec = rdr
-            .byte_headers()
-            .map_err(|e| csv_error(path, e, LineFix(0)))?;
+        let rec = rdr.byte_headers().map_err(|e| csv_error(path, e))?;
         let mut names: Vec<String> = rec
             .iter()
             .map(|f| String::from_utf8_lossy(f).trim().to_string())
@@ -221,13 +262,9 @@ fn csv_reader<R: Read>(r: R) -> csv::Reader<R> {
 }
 
 /// The sniffed, line-checked csv reader of `reader`.
-fn open_csv<R: Read>(
-    reader: R,
-    path: &Path,
-) -> Result<(csv::Reader<Lined<R>>, LineFix), DataError> {
+fn open_csv<R: Read>(reader: R, path: &Path) -> Result<csv::Reader<Lined<R>>, DataError> {
     let input = sniff_gzip(reader).map_err(|e| DataError::io(path, e))?;
-    let (input, fix) = sniff_lines(input).map_err(|e| DataError::io(path, e))?;
-    Ok((csv_reader(input), fix))
+    Ok(csv_reader(CrlfToLf::new(input)))
 }
 
 /// Channels named by the column flags, in role order angles, torques, actions, signals, truth.
@@ -284,7 +321,7 @@ pub fn read_csv_from<R: Read>(
     let path = PathBuf::from(source);
     let label_col = require_label(&path, cols)?;
     let channels = requested_channels(&path, cols)?;
-    let (mut rdr, fix) = open_csv(reader, &path)?;
+    let mut rdr = open_csv(reader, &path)?;
     let header = Header::read(&mut rdr, &path)?;
 
     let ep_i = cols
@@ -321,9 +358,9 @@ pub fn read_csv_from<R: Read>(
     };
     while rdr
         .read_byte_record(&mut rec)
-        .map_err(|e| csv_error(&path, e, fix))?
+        .map_err(|e| csv_error(&path, e))?
     {
-        let line = fix.line(rec.position());
+        let line = line_of(rec.position());
         if rec.len() != header.names.len() {
             return Err(header.ragged(line, rec.len()));
         }
@@ -371,7 +408,6 @@ pub fn read_csv_from<R: Read>(
 /// step instead of after end of input.
 pub struct CsvStateStream<R: Read> {
     rdr: csv::Reader<Lined<R>>,
-    fix: LineFix,
     header: Header,
     chan_i: Vec<usize>,
     ep_i: Option<usize>,
@@ -395,7 +431,7 @@ impl<R: Read> CsvStateStream<R> {
                 "no channel columns to read",
             ));
         }
-        let (mut rdr, fix) = open_csv(reader, &path)?;
+        let mut rdr = open_csv(reader, &path)?;
         let header = Header::read(&mut rdr, &path)?;
         let chan_i = channel_names
             .iter()
@@ -404,7 +440,6 @@ impl<R: Read> CsvStateStream<R> {
         let ep_i = episode_col.map(|c| header.find(c)).transpose()?;
         Ok(CsvStateStream {
             rdr,
-            fix,
             header,
             chan_i,
             ep_i,
@@ -456,10 +491,10 @@ impl<R: Read> Iterator for CsvStateStream<R> {
         match self.rdr.read_byte_record(&mut self.rec) {
             Ok(false) => None,
             Ok(true) => {
-                self.line = self.fix.line(self.rec.position());
+                self.line = line_of(self.rec.position());
                 Some(self.row())
             }
-            Err(e) => Some(Err(csv_error(&self.header.path, e, self.fix))),
+            Err(e) => Some(Err(csv_error(&self.header.path, e))),
         }
     }
 }
@@ -727,5 +762,47 @@ mod tests {
         assert!(e.contains("dir/x.csv:3") && e.contains("ragged"), "{e}");
         let e = err("ep,obj,plan,a\r\ne1,s,1,0.1\r\n");
         assert!(e.contains("dir/x.csv:1") && e.contains("column `t`"), "{e}");
+    }
+
+    /// A file whose line endings change within it (edited in two editors): still the editor's
+    /// line, whichever ending the header and each row have.
+    #[test]
+    fn error_lines_are_the_editors_when_line_endings_are_mixed() {
+        let rows = [
+            "ep,obj,plan,t,a",
+            "e1,s,1,1,0.1",
+            "e1,s,1,2,0.1",
+            "e1,s,1,3,0.1",
+        ];
+        for pattern in 0u32..16 {
+            // bit k: row k ends in CRLF
+            let mut text = String::new();
+            for (k, r) in rows.iter().enumerate() {
+                text.push_str(r);
+                text.push_str(if pattern >> k & 1 == 1 { "\r\n" } else { "\n" });
+            }
+            text.push_str("e1,s,1,abc,0.1\n");
+            let e = err(&text);
+            assert!(e.contains(":5, column `t`"), "pattern {pattern:04b}: {e}");
+        }
+    }
+
+    /// The CRLF filter keeps every other byte, a lone CR included, however the reads split it.
+    #[test]
+    fn crlf_becomes_lf_and_nothing_else_changes() {
+        let input = b"a\r\nb\rc\r\r\nd\r";
+        for chunk in 1..=input.len() {
+            let mut r = CrlfToLf::new(std::io::Cursor::new(input.to_vec()));
+            let mut out = Vec::new();
+            let mut buf = vec![0u8; chunk];
+            loop {
+                let n = r.read(&mut buf).unwrap();
+                if n == 0 {
+                    break;
+                }
+                out.extend_from_slice(&buf[..n]);
+            }
+            assert_eq!(out, b"a\nb\rc\r\nd\r", "reads of {chunk}");
+        }
     }
 }
