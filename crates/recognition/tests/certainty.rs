@@ -10,6 +10,9 @@ use proprio_recognition::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod common;
+use common::{header, with_header};
+
 /// Class 1 when the window's mean is above 0, with probability 0.99: sure, often wrong.
 struct Sharp {
     w: usize,
@@ -156,26 +159,6 @@ fn calibration_lowers_the_ece_of_an_over_confident_model() {
     let early = j["early"].as_array().unwrap();
     assert_eq!(early[0]["p"], 0.0);
     assert!(j["fixed_vote_hm"].as_f64().unwrap() > 0.0);
-}
-
-/// The JSON header of a model file's bytes (layout: bundle.rs).
-fn header(bytes: &[u8]) -> serde_json::Value {
-    let n = u64::from_le_bytes(bytes[16..24].try_into().unwrap()) as usize;
-    serde_json::from_slice(&bytes[24..24 + n]).unwrap()
-}
-
-/// The model file's bytes with another header, the checksum recomputed.
-fn with_header(bytes: &[u8], header: &serde_json::Value) -> Vec<u8> {
-    let body = &bytes[16..];
-    let n = u64::from_le_bytes(body[..8].try_into().unwrap()) as usize;
-    let header = serde_json::to_vec(header).unwrap();
-    let mut new_body = (header.len() as u64).to_le_bytes().to_vec();
-    new_body.extend_from_slice(&header);
-    new_body.extend_from_slice(&body[8 + n..]);
-    let mut out = bytes[..12].to_vec();
-    out.extend_from_slice(&crc32fast::hash(&new_body).to_le_bytes());
-    out.extend_from_slice(&new_body);
-    out
 }
 
 #[test]

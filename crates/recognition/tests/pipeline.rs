@@ -8,6 +8,9 @@ use proprio_recognition::{
     RecognitionError, Reference, Source, WindowFeatures,
 };
 
+mod common;
+use common::{header, with_header};
+
 /// Softmax over negative squared distances to the class means.
 struct Centroid {
     w: usize,
@@ -396,7 +399,7 @@ fn bundle_round_trip_and_corruption() {
         .unwrap();
     assert!(e.contains("corrupt"), "{e}");
     // A header whose window disagrees with the classifier's input (CRC made valid again).
-    let mut h = bundle_header_json(&std::fs::read(&path).unwrap());
+    let mut h = header(&std::fs::read(&path).unwrap());
     h["window"] = serde_json::json!(12);
     let e = Bundle::from_bytes(&with_header(&std::fs::read(&path).unwrap(), &h), &[decode])
         .err()
@@ -420,26 +423,6 @@ fn bundle_round_trip_and_corruption() {
     assert!(e.contains("missing") && e.contains("cannot read"), "{e}");
 }
 
-/// The JSON header of a model file's bytes (layout: bundle.rs).
-fn bundle_header_json(bytes: &[u8]) -> serde_json::Value {
-    let n = u64::from_le_bytes(bytes[16..24].try_into().unwrap()) as usize;
-    serde_json::from_slice(&bytes[24..24 + n]).unwrap()
-}
-
-/// The model file's bytes with another header, the checksum recomputed.
-fn with_header(bytes: &[u8], header: &serde_json::Value) -> Vec<u8> {
-    let body = &bytes[16..];
-    let n = u64::from_le_bytes(body[..8].try_into().unwrap()) as usize;
-    let header = serde_json::to_vec(header).unwrap();
-    let mut new_body = (header.len() as u64).to_le_bytes().to_vec();
-    new_body.extend_from_slice(&header);
-    new_body.extend_from_slice(&body[8 + n..]);
-    let mut out = bytes[..12].to_vec();
-    out.extend_from_slice(&crc32fast::hash(&new_body).to_le_bytes());
-    out.extend_from_slice(&new_body);
-    out
-}
-
 /// A file of an older proprio: no pipeline nor hyper-parameters in its header, the flags as
 /// text in `source.settings`.
 #[test]
@@ -458,7 +441,7 @@ fn bundles_without_a_stored_pipeline_still_load() {
     }
     .to_bytes();
     // Rewrite the header as an older version wrote it.
-    let mut header = bundle_header_json(&bytes);
+    let mut header = header(&bytes);
     let h = header.as_object_mut().unwrap();
     assert!(h.remove("pipeline").is_some() && h.remove("model").is_some());
     h["source"]["settings"] = serde_json::json!([["window", "10"], ["model", "centroid"]]);
