@@ -102,7 +102,11 @@ impl SimEpisode {
 /// go, and settles. Returns whether both fingers hold it.
 pub fn grasp(hand: &mut Hand) -> bool {
     let regs = Registers::from_config(&hand.cfg.actuator);
-    let threshold = hand.cfg.grasp.load_threshold * regs.torque_constant;
+    let cfg = &hand.cfg;
+    let threshold = cfg
+        .grasp
+        .procedure(cfg.sim.dt, regs.torque_constant)
+        .load_threshold;
     grasp_to(hand, [threshold; 2])
 }
 
