@@ -27,7 +27,9 @@ pub struct VirtualHandArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Faults to inject: corrupt=P,drop=P (per status packet), overload=ID@T, unplug=ID@T
-    /// (T seconds after torque first goes on)
+    /// (T simulated seconds after the first grasp, when the fingers took the object from the
+    /// string: a fault never lands during the close; the client's re-tighten and settle take
+    /// up to 3 s more, so T ≥ 3 lands in the plan)
     #[arg(long, value_name = "SPEC", default_value = "")]
     pub faults: String,
     /// Servo IDs of finger 1 and finger 2

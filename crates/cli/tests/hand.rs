@@ -440,20 +440,25 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     let hand = VirtualHandProcess::start(dir.path(), &["--object", "cyl30", "--speed", "2"]);
-    // live: Ctrl-C in the middle of the plan.
+    // live: Ctrl-C in the middle of the plan; `--save` keeps the states so far.
+    let save = dir.path().join("interrupted.parquet");
     let mut child = proprio()
         .args(["live", "--port", hand.port(), "--model"])
         .arg(&f.model)
-        .args(["--steps", "300", "--threshold", "1"])
+        .args(["--steps", "300", "--threshold", "1", "--save"])
+        .arg(&save)
         .args(FAST)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let rx = lines_of(&mut child);
+    let mut lines = Vec::new();
     for _ in 0..12 {
-        rx.recv_timeout(Duration::from_secs(20))
-            .expect("step lines");
+        lines.push(
+            rx.recv_timeout(Duration::from_secs(20))
+                .expect("step lines"),
+        );
     }
     signal(&child, "INT");
     let o = child.wait_with_output().unwrap();
@@ -465,6 +470,15 @@ fn ctrl_c_stops_live_and_record_with_torque_off() {
     );
     assert!(err.contains("timing: "), "{err}");
     assert_eq!(hand.torques(), [0, 0]);
+    // Every state the loop printed a line for is saved, and no other (the header aside).
+    while let Ok(l) = rx.recv_timeout(Duration::from_secs(2)) {
+        lines.push(l);
+    }
+    let ds = read_parquet(&save, &Default::default()).unwrap();
+    let ep = &ds.episodes[0];
+    assert_eq!(ep.get("end_reason"), Some("interrupted"));
+    assert_eq!(ep.len(), lines.len() - 1, "{lines:?}");
+    assert!(ep.len() >= 11 && ep.len() < 300, "{}", ep.len());
 
     // record: Ctrl-C during the second episode keeps the first.
     let out = dir.path().join("rec.parquet");
@@ -571,8 +585,9 @@ fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
     let _turn = one_hand_at_a_time();
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
-    // Servo 2 reports overload 8 s (simulated) after torque on: during the plan (the grasp,
-    // re-tightening and settling take 4.5 to 7 s).
+    // Servo 2 reports overload 4 s (simulated) after the grasp (the fingers took the object
+    // from the string): during the plan, whatever the close took (the re-tightening and the
+    // settling after the grasp take 3 s at most).
     let hand = VirtualHandProcess::start(
         dir.path(),
         &[
@@ -581,7 +596,7 @@ fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
             "--speed",
             "2",
             "--faults",
-            "overload=2@8",
+            "overload=2@4",
         ],
     );
     let save = dir.path().join("partial.parquet");
@@ -617,4 +632,148 @@ fn a_servo_fault_stops_live_cleanly_with_a_clear_message() {
         "{}",
         stderr(&o)
     );
+}
+
+/// Live equals offline, with actions: `live --save` writes exactly the states and actions the
+/// recognizer saw, including the action of the step at which it stopped early (decided, never
+/// commanded); `recognize` on the saved file then gives every step's line as `live` printed it
+/// and stops at the same step. The model reads the actions, and every action of the plan is
+/// non-zero, so that an action saved as 0 would show.
+#[test]
+fn live_save_replays_offline_step_for_step_with_actions_and_an_early_stop() {
+    let _turn = one_hand_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    // A zig-zag plan: +1°, +1°, -1°, -1° on both actuators, never 0.
+    let deg = 1f64.to_radians();
+    let plan = proprio_data::plan::ActionPlan {
+        name: "zigzag".into(),
+        actions: (0..40)
+            .map(|t| if t % 4 < 2 { [deg, deg] } else { [-deg, -deg] })
+            .collect(),
+    };
+    let plan_path = dir.path().join("zigzag.csv");
+    let mut csv = String::from("action_1,action_2\n");
+    for a in &plan.actions {
+        csv.push_str(&format!("{},{}\n", a[0], a[1]));
+    }
+    std::fs::write(&plan_path, csv).unwrap();
+    let objects = select_objects("circular-32,circular-140").unwrap();
+    let opts = SimOptions {
+        episodes: 6,
+        steps: 40,
+        seed: 5,
+        plans: proprio_sim::PlanSource::Plans {
+            plans: vec![plan.clone()],
+            steps: None,
+        },
+        ..SimOptions::default()
+    };
+    let (mut ds, _) = simulate(&Default::default(), &objects, &opts, &|| {}).unwrap();
+    // In the hand's channel names (`angle_1` -> `motor1.angle`, ...), as if recorded from it:
+    // `recognize` maps a file's channels by name only (`live` also by role and order).
+    for c in &mut ds.channels {
+        for kind in ["angle", "torque", "action"] {
+            if let Some(k) = c.name.strip_prefix(&format!("{kind}_")) {
+                c.name = format!("motor{k}.{kind}");
+            }
+        }
+    }
+    let sim = dir.path().join("sim.parquet");
+    proprio_data::io::write_parquet(&ds, &sim).unwrap();
+    // No calibrator: the stop compares the raw vote share, which for two classes is at least
+    // 0.5 from the first window on, so that `--stop-at 0.5` stops exactly at the window count.
+    let model = dir.path().join("actions.proprio");
+    let o = proprio()
+        .args(["train", "--data"])
+        .arg(&sim)
+        .args(["--features", "angles,torques,actions", "--window", "10"])
+        .args(["--trees", "20", "--calibration-held-out", "0", "--out"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let hand = VirtualHandProcess::start(
+        dir.path(),
+        &["--object", "circular-140", "--speed", "2", "--seed", "3"],
+    );
+    let save = dir.path().join("live.parquet");
+    let stop = ["--stop-at", "0.5", "--min-windows", "7"];
+    let o = proprio()
+        .args(["live", "--port", hand.port(), "--model"])
+        .arg(&model)
+        .arg("--plan")
+        .arg(&plan_path)
+        .args(stop)
+        .arg("--save")
+        .arg(&save)
+        .args(FAST)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("ended: certain"), "{err}");
+    assert_eq!(hand.torques(), [0, 0]);
+    hand.stop();
+    // live: `step,predicted,certainty,windows,calibrated`, a line per state from step 0.
+    let live = stdout(&o);
+    let live: Vec<Vec<&str>> = live
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    // The first window is whole at step 9; the 7th window at step 15: the stop.
+    assert_eq!(live.len(), 16, "{live:?}");
+    // The saved episode: the states the recognizer saw, with the plan's actions, the last
+    // one included (it was decided, then the loop stopped).
+    let ds = read_parquet(&save, &Default::default()).unwrap();
+    let ep = &ds.episodes[0];
+    assert_eq!(ep.len(), live.len());
+    assert_eq!(ep.get("end_reason"), Some("certain"));
+    let actions: Vec<usize> = ds
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.role == proprio_data::Role::Action)
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(actions.len(), 2);
+    for t in 0..ep.len() {
+        let st = ep.state(t);
+        for (j, &i) in actions.iter().enumerate() {
+            assert_eq!(st[i], plan.actions[t][j], "step {t}, action {}", j + 1);
+        }
+    }
+    // Offline: `recognize` on the saved file, with the same stop rule.
+    let o = proprio()
+        .args(["recognize", "--model"])
+        .arg(&model)
+        .arg("--data")
+        .arg(&save)
+        .args(stop)
+        .output()
+        .unwrap();
+    let rerr = stderr(&o);
+    assert!(o.status.success(), "{rerr}");
+    let offline = stdout(&o);
+    // `episode,step,predicted,certainty,calibrated`, from the first whole window.
+    let offline: Vec<Vec<&str>> = offline
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let live_out: Vec<&Vec<&str>> = live.iter().filter(|l| !l[1].is_empty()).collect();
+    assert_eq!(offline.len(), live_out.len(), "{offline:?}\n{live_out:?}");
+    for (off, on) in offline.iter().zip(&live_out) {
+        // step, predicted, certainty (6 decimals), calibrated (empty here)
+        assert_eq!(
+            [off[1], off[2], off[3], off[4]],
+            [on[0], on[1], on[2], on[4]],
+            "offline {off:?}, live {on:?}"
+        );
+    }
+    assert!(
+        rerr.contains("stopped at step 15 after 7 windows"),
+        "{rerr}"
+    );
+    assert!(err.contains("stopped early at step 15"), "{err}");
 }

@@ -217,7 +217,7 @@ impl DxlBus {
                     let Some(k) = ids.iter().position(|&i| i == id) else {
                         continue; // a reply from a servo we did not ask: ignore
                     };
-                    if status.parameters().len() != len as usize {
+                    let Some(data) = restuffed(status.parameters(), len as usize) else {
                         first_error.get_or_insert(HandError::Protocol {
                             id,
                             message: format!(
@@ -226,11 +226,11 @@ impl DxlBus {
                             ),
                         });
                         continue;
-                    }
+                    };
                     replies[k] = Some(Reply {
                         id,
                         alert: status.alert(),
-                        data: status.parameters().to_vec(),
+                        data,
                     });
                 }
                 Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::TimedOut => {
@@ -255,6 +255,21 @@ impl DxlBus {
         }
         Ok(replies.into_iter().map(Option::unwrap).collect())
     }
+}
+
+/// A status packet's parameters of the length asked for. `dynamixel2` 0.9.1 undoes the byte
+/// stuffing (an `FD` after every `FF FF FD` of the data) with a matcher that starts over on a
+/// third `FF`, so that data such as `FF FF FF FD` (a present current of -1 beside a velocity of
+/// -1: sensor noise at rest) keeps its stuffing byte and comes one byte too long; the servo
+/// sent it right, and sends it again so on a retry while the values stay. Here such
+/// parameters are unstuffed again ([`crate::packet::unstuff`], from the e-manual) when that
+/// gives the length asked for; anything else is `None`, a malformed reply.
+fn restuffed(params: &[u8], len: usize) -> Option<Vec<u8>> {
+    if params.len() == len {
+        return Some(params.to_vec());
+    }
+    let fixed = crate::packet::unstuff(params);
+    (fixed.len() == len).then_some(fixed)
 }
 
 impl Bus for DxlBus {

@@ -4,9 +4,12 @@
 //! `live` and `record` take any [`Hand`], so that the real hand, a hand on the
 //! virtual servos and the simulator-driven virtual hand of `proprio-virtual` all plug in.
 
+use std::sync::Arc;
+
 use proprio_data::{joint_channels, Channel};
 
 use crate::bus::Bus;
+use crate::clock::{Clock, RealTime};
 use crate::servo::{addr, counts_to_rad, rad_to_counts, HardwareErrors, OperatingMode, ServoModel};
 use crate::HandError;
 
@@ -47,6 +50,12 @@ pub trait Hand {
     /// `{joint}.torque` ([`joint_channels`]).
     fn channels(&self) -> Vec<Channel> {
         joint_channels(self.joint_names())
+    }
+
+    /// The clock that the loops driving this hand sleep on ([`crate::session`]): the wall clock
+    /// unless the hand lives in simulated time.
+    fn clock(&self) -> Arc<dyn Clock> {
+        Arc::new(RealTime)
     }
 }
 
@@ -91,6 +100,7 @@ pub struct ServoHand<B: Bus> {
     config: HandConfig,
     models: Vec<ServoModel>,
     stopped: bool,
+    clock: Arc<dyn Clock>,
 }
 
 impl<B: Bus> std::fmt::Debug for ServoHand<B> {
@@ -164,6 +174,7 @@ impl<B: Bus> ServoHand<B> {
             config,
             models,
             stopped: true,
+            clock: Arc::new(RealTime),
         };
         let ids = hand.config.ids.clone();
         for &id in &ids {
@@ -183,6 +194,13 @@ impl<B: Bus> ServoHand<B> {
             }
         }
         Ok(hand)
+    }
+
+    /// The same hand on another clock ([`Hand::clock`]), e.g. the
+    /// [`SimulatedClock`](crate::SimulatedClock) shared with a virtual hand in lockstep.
+    pub fn with_clock(mut self, clock: Arc<dyn Clock>) -> Self {
+        self.clock = clock;
+        self
     }
 
     pub fn config(&self) -> &HandConfig {
@@ -323,6 +341,10 @@ impl<B: Bus> Hand for ServoHand<B> {
     fn stop(&mut self) -> Result<(), HandError> {
         self.stopped = true;
         self.torque_off()
+    }
+
+    fn clock(&self) -> Arc<dyn Clock> {
+        self.clock.clone()
     }
 }
 

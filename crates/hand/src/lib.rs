@@ -13,6 +13,9 @@
 //! * [`packet`]: Protocol 2.0 packets (CRC-16, byte stuffing, parsing), written from the
 //!   e-manual, independently of `dynamixel2`; `proprio-virtual` answers with it as the servos'
 //!   device side.
+//! * [`clock`]: the [`Clock`] the loops take their time from: [`RealTime`] (the default, the
+//!   CLI's) or a [`SimulatedClock`] for tests in simulated time (a hand gives its clock:
+//!   [`Hand::clock`], [`ServoHand::with_clock`]).
 //! * [`session`]: grasp to a load threshold, a fixed-rate action plan loop with safety limits
 //!   and timing statistics, release; [`live`]: that loop feeding a streaming recognizer;
 //!   [`record`]: the collection loop appending episodes to a Parquet dataset. Their action
@@ -32,6 +35,7 @@
 //! ```
 
 pub mod bus;
+pub mod clock;
 mod error;
 pub mod hand;
 pub mod live;
@@ -41,6 +45,7 @@ pub mod servo;
 pub mod session;
 
 pub use bus::{Bus, BusConfig, DxlBus, PingInfo, Reply};
+pub use clock::{Clock, RealTime, SimulatedClock};
 pub use error::HandError;
 pub use hand::{Hand, HandConfig, HandState, ServoHand};
 pub use live::{run_live, LiveOptions, LiveReport, LiveStep};

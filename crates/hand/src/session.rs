@@ -8,6 +8,11 @@
 //! actuator whose torque is above [`Safety::load_limit`] is not pulled further (closing actions
 //! are replaced by 0); any [`HandError`] ends the session, and [`ServoHand`](crate::ServoHand)
 //! has switched the torque off before it returns one. [`release`] always ends with torque off.
+//!
+//! Time: every wait and every timestamp here comes from the hand's [`Clock`]
+//! ([`Hand::clock`]): the wall clock by default, or a [`SimulatedClock`](crate::SimulatedClock)
+//! under which a whole session runs in simulated time (each sleep returns at once with the
+//! clock at its deadline), so that tests assert on what happened, not on how long it took.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -15,6 +20,7 @@ use std::time::{Duration, Instant};
 use proprio_data::grasp::GraspPhase;
 use proprio_data::{joint_channels, Channel, Role};
 
+use crate::clock::{Clock, RealTime};
 use crate::hand::{Hand, HandState};
 use crate::HandError;
 
@@ -122,24 +128,11 @@ pub struct Grasp {
     pub duration: Duration,
 }
 
-/// Sleeps until `t`, waking at least every 10 ms to check `stop`; spins the last 1.5 ms for a
-/// precise wake-up. Returns false if stopped.
+/// Sleeps until `t` in real time, waking at least every 10 ms to check `stop`; spins the last
+/// 1.5 ms for a precise wake-up. Returns false if stopped. ([`RealTime`]'s
+/// [`Clock::sleep_until`]; the session's loops sleep on their hand's clock.)
 pub fn sleep_until(t: Instant, stop: &AtomicBool) -> bool {
-    loop {
-        if stop.load(Ordering::SeqCst) {
-            return false;
-        }
-        let now = Instant::now();
-        if now >= t {
-            return true;
-        }
-        let left = t - now;
-        if left > Duration::from_micros(1500) {
-            std::thread::sleep((left - Duration::from_micros(1000)).min(Duration::from_millis(10)));
-        } else {
-            std::thread::yield_now();
-        }
-    }
+    RealTime.sleep_until(t, stop)
 }
 
 fn check(stop: &AtomicBool) -> Result<(), SessionError> {
@@ -153,15 +146,16 @@ fn check(stop: &AtomicBool) -> Result<(), SessionError> {
 /// Torque on, then the grasp procedure of [`proprio_data::grasp`]: close every actuator (goal
 /// ramp at `close_speed`) until its torque reaches the threshold (at most the safety's load
 /// limit); re-tighten those the settling object unloaded; settle. One tick of the procedure per
-/// `tick` of real time: command, sleep, read the loads. The torque stays on. On failure the hand
-/// is left as it is: call [`release`].
+/// `tick` of the hand's clock: command, sleep, read the loads. The torque stays on. On failure
+/// the hand is left as it is: call [`release`].
 pub fn close_to_load<H: Hand + ?Sized>(
     hand: &mut H,
     cfg: &GraspProcedure,
     safety: &Safety,
     stop: &AtomicBool,
 ) -> Result<Grasp, SessionError> {
-    let t0 = Instant::now();
+    let clock = hand.clock();
+    let t0 = clock.now();
     check(stop)?;
     let tick = Duration::from_secs_f64(cfg.tick);
     hand.enable()?;
@@ -173,7 +167,7 @@ pub fn close_to_load<H: Hand + ?Sized>(
     // a real hand cannot tell whether a finger touches the object: its load says so
     let touching = vec![true; n];
     let mut loads = s.torques;
-    let mut next = Instant::now();
+    let mut next = clock.now();
     loop {
         let phase = close.tick(&loads, &touching);
         match phase {
@@ -189,7 +183,7 @@ pub fn close_to_load<H: Hand + ?Sized>(
             GraspPhase::Settling => {}
         }
         next += tick;
-        if !sleep_until(next, stop) {
+        if !clock.sleep_until(next, stop) {
             return Err(SessionError::Interrupted);
         }
         loads = hand.read_state()?.torques;
@@ -204,13 +198,14 @@ pub fn close_to_load<H: Hand + ?Sized>(
         open,
         goals: close.goals().to_vec(),
         loads,
-        duration: t0.elapsed(),
+        duration: clock.now() - t0,
     })
 }
 
 /// Opens the hand: goals back to `open` (the angles before the grasp), waits until the
-/// actuators get there (or `timeout`), then switches the torque off. Not interruptible: it is
-/// what an interruption does. With `open` empty, only switches the torque off.
+/// actuators get there (or `timeout` on the hand's clock), then switches the torque off. Not
+/// interruptible: it is what an interruption does. With `open` empty, only switches the torque
+/// off.
 pub fn release<H: Hand + ?Sized>(
     hand: &mut H,
     open: &[f64],
@@ -221,9 +216,10 @@ pub fn release<H: Hand + ?Sized>(
             return Ok(());
         }
         hand.command_angles(open)?;
-        let t0 = Instant::now();
-        while t0.elapsed() < timeout {
-            std::thread::sleep(Duration::from_millis(20));
+        let clock = hand.clock();
+        let t0 = clock.now();
+        while clock.now() - t0 < timeout {
+            clock.sleep(Duration::from_millis(20));
             let s = hand.read_state()?;
             if s.angles.iter().zip(open).all(|(a, o)| (a - o).abs() < 0.05) {
                 break;
@@ -407,14 +403,14 @@ impl PlanRun {
     }
 }
 
-/// Runs `plan` on a grasped hand at `cfg.period`: at each step, reads the state, decides the
-/// action (the plan's, with closing withheld above the load limit and goals kept within the
-/// excursion limit), records the state with that action, calls `on_step` (which may stop the
-/// loop), and commands the new goals. A plan of n actions gives n + 1 states; the last state
-/// and the one where a drop stopped the loop carry action 0; where `on_step` stopped it, the
-/// state keeps the action `on_step` saw (never commanded). The saved rows are always exactly
-/// the rows `on_step` was given. Faults end the loop with the states so far; the hand is not
-/// released here.
+/// Runs `plan` on a grasped hand at `cfg.period` of the hand's clock: at each step, reads the
+/// state, decides the action (the plan's, with closing withheld above the load limit and goals
+/// kept within the excursion limit), records the state with that action, calls `on_step`
+/// (which may stop the loop), and commands the new goals. A plan of n actions gives n + 1
+/// states; the last state and the one where a drop stopped the loop carry action 0; where
+/// `on_step` stopped it, the state keeps the action `on_step` saw (never commanded). The saved
+/// rows are always exactly the rows `on_step` was given. Faults end the loop with the states so
+/// far; the hand is not released here.
 pub fn run_plan<H: Hand + ?Sized>(
     hand: &mut H,
     grasp: &Grasp,
@@ -444,13 +440,14 @@ pub fn run_plan<H: Hand + ?Sized>(
     let mut timer = Timer::default();
     let mut low_steps = 0;
     let period = cfg.period;
-    let mut deadline = Instant::now();
+    let clock = hand.clock();
+    let mut deadline = clock.now();
     for t in 0..=plan.len() {
-        if !sleep_until(deadline, stop) {
+        if !clock.sleep_until(deadline, stop) {
             out.end = EndReason::Interrupted;
             break;
         }
-        let start = Instant::now();
+        let start = clock.now();
         let late = start.saturating_duration_since(deadline);
         timer.starts.push(start);
         timer.late.push(late.as_secs_f64() * 1e3);
@@ -513,7 +510,7 @@ pub fn run_plan<H: Hand + ?Sized>(
             Flow::Continue => None,
         };
         if let Some(r) = stop_as {
-            timer.work.push(start.elapsed().as_secs_f64() * 1e3);
+            timer.work.push((clock.now() - start).as_secs_f64() * 1e3);
             out.end = r;
             break;
         }
@@ -525,7 +522,7 @@ pub fn run_plan<H: Hand + ?Sized>(
             out.error = Some(e.into());
             break;
         }
-        timer.work.push(start.elapsed().as_secs_f64() * 1e3);
+        timer.work.push((clock.now() - start).as_secs_f64() * 1e3);
         deadline += period;
     }
     out.timing = timer.report(period);
@@ -559,13 +556,24 @@ mod tests {
         assert!(e.contains("`x`") && e.contains("motor1.angle"), "{e}");
     }
 
-    /// A hand that reports scripted torques and accepts every command.
+    /// A hand that reports scripted torques and accepts every command, in simulated time.
     struct Scripted {
         joints: Vec<String>,
         torques: Vec<[f64; 2]>,
         t: usize,
         /// Every command received.
         commands: Vec<Vec<f64>>,
+        clock: std::sync::Arc<crate::SimulatedClock>,
+    }
+
+    fn scripted(torques: Vec<[f64; 2]>) -> Scripted {
+        Scripted {
+            joints: vec!["a".into(), "b".into()],
+            torques,
+            t: 0,
+            commands: Vec::new(),
+            clock: Default::default(),
+        }
     }
 
     impl Hand for Scripted {
@@ -592,6 +600,67 @@ mod tests {
         fn stop(&mut self) -> Result<(), HandError> {
             Ok(())
         }
+        fn clock(&self) -> std::sync::Arc<dyn Clock> {
+            self.clock.clone()
+        }
+    }
+
+    /// On a simulated clock the loops take their time from it: the plan loop meets every
+    /// deadline exactly, the grasp's duration and the release's timeout are simulated time, and
+    /// none of it waits on the wall clock.
+    #[test]
+    fn the_loops_run_on_the_hand_clock() {
+        let wall = Instant::now();
+        let procedure = GraspProcedure {
+            settle_time: 0.5,
+            ..GraspProcedure::DEFAULT
+        };
+        let mut hand = scripted(vec![[1.0, 1.0]; 10]);
+        let stop = AtomicBool::new(false);
+        let g = close_to_load(&mut hand, &procedure, &Safety::default(), &stop).unwrap();
+        // at the threshold at once: re-tighten for its minimum, then settle, in 20 ms ticks
+        let ticks = (procedure.retighten_min_time + procedure.settle_time) / procedure.tick;
+        let expect = Duration::from_secs_f64(ticks.round() * procedure.tick);
+        let d = g.duration.as_secs_f64() - expect.as_secs_f64();
+        assert!(
+            d.abs() < 2.5 * procedure.tick,
+            "{:?} vs {expect:?}",
+            g.duration
+        );
+        assert_eq!(hand.clock.elapsed(), g.duration);
+        let t0 = hand.clock.elapsed();
+        let plan = vec![[0.0, 0.0]; 50];
+        let run = run_plan(
+            &mut hand,
+            &g,
+            &plan,
+            &LoopConfig::DEFAULT,
+            &stop,
+            &mut |_, _, _| Flow::Continue,
+        );
+        assert_eq!(run.end, EndReason::PlanEnded);
+        // 51 states, 100 ms apart: 5 s of simulated time, every deadline met exactly
+        assert_eq!(hand.clock.elapsed() - t0, Duration::from_secs(5));
+        let t = &run.timing;
+        assert_eq!((t.steps, t.missed), (51, 0));
+        assert!(
+            (t.period_mean_ms - 100.0).abs() < 1e-9 && t.late_max_ms == 0.0,
+            "{t}"
+        );
+        // The scripted hand never opens: the release gives up after its timeout, simulated.
+        let t0 = hand.clock.elapsed();
+        release(&mut hand, &[0.5, 0.5], Duration::from_secs(30)).unwrap();
+        let waited = hand.clock.elapsed() - t0;
+        assert!(
+            waited >= Duration::from_secs(30) && waited < Duration::from_millis(30_040),
+            "{waited:?}"
+        );
+        // 37 s of simulated time took a fraction of that on the wall clock
+        assert!(
+            wall.elapsed() < Duration::from_secs(30),
+            "{:?}",
+            wall.elapsed()
+        );
     }
 
     /// Live equals offline: the rows saved are exactly the rows `on_step` (the recognizer) saw,
@@ -623,12 +692,7 @@ mod tests {
                 EndReason::Dropped,
             ),
         ] {
-            let mut hand = Scripted {
-                joints: vec!["a".into(), "b".into()],
-                torques,
-                t: 0,
-                commands: Vec::new(),
-            };
+            let mut hand = scripted(torques);
             let mut seen: Vec<f64> = Vec::new();
             let run = run_plan(&mut hand, &grasp, &plan, &cfg, &stop, &mut |t, _, row| {
                 seen.extend_from_slice(row);
@@ -669,12 +733,7 @@ mod tests {
         // 40 steps of +0.05 rad on both: 2 rad, far past the excursion; actuator 2 is loaded
         // above the limit throughout.
         let plan = vec![[0.05, 0.05]; 40];
-        let mut hand = Scripted {
-            joints: vec!["a".into(), "b".into()],
-            torques: vec![[0.3, safety.load_limit + 0.5]; 50],
-            t: 0,
-            commands: Vec::new(),
-        };
+        let mut hand = scripted(vec![[0.3, safety.load_limit + 0.5]; 50]);
         let stop = AtomicBool::new(false);
         let run = run_plan(&mut hand, &grasp, &plan, &cfg, &stop, &mut |_, _, _| {
             Flow::Continue
@@ -721,12 +780,7 @@ mod tests {
             [thr, 0.0],
         ]);
         torques.extend(vec![[thr, thr]; 40]);
-        let mut hand = Scripted {
-            joints: vec!["a".into(), "b".into()],
-            torques: torques.clone(),
-            t: 0,
-            commands: Vec::new(),
-        };
+        let mut hand = scripted(torques.clone());
         let stop = AtomicBool::new(false);
         let g = close_to_load(&mut hand, &procedure, &Safety::default(), &stop).unwrap();
         let mut expect =

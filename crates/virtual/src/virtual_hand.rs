@@ -5,13 +5,28 @@
 //! servos' control tables (ping, read, write, sync and fast sync read, bulk read and write,
 //! reg write and action, reboot; status packets with the alert bit; CRC; byte stuffing; status
 //! return level), so that any client (proprio's [`proprio_hand::DxlBus`], ROBOTIS's Dynamixel SDK)
-//! talks to it as to real servos. A second thread plays the servos' firmware and the world:
+//! talks to it as to real servos. A second thread (in lockstep: the responder, before each read)
+//! plays the servos' firmware and the world:
 //!
-//! * **Time**: the simulation is advanced by **wall-clock time** (1 ms physics steps, caught up
-//!   about every millisecond, `speed` simulated seconds per second), not in lockstep with the
-//!   client: the fingers keep moving between the client's reads as real ones do, so a client's
-//!   control rate and timing jitter matter as they would on the hand. If the machine cannot
-//!   keep up, simulated time falls behind (reported as [`Status::lag_s`]) rather than jumping.
+//! * **Time**, in one of two ways ([`VirtualHandConfig::clock`]):
+//!   - **Real time** (the default, `proprio virtual-hand`): the simulation is advanced by
+//!     **wall-clock time** on its own thread (physics steps caught up about every millisecond,
+//!     `speed` simulated seconds per second), not in lockstep with the client: the fingers keep
+//!     moving between the client's reads as real ones do, so a client's control rate and timing
+//!     jitter matter as they would on the hand. If the machine cannot keep up, simulated time
+//!     falls behind (reported as [`Status::lag_s`]) rather than jumping.
+//!   - **Lockstep** with a [`Clock`] shared with the client (a [`SimulatedClock`] that the
+//!     session's [`ServoHand::with_clock`](proprio_hand::ServoHand::with_clock) sleeps on): no
+//!     thread; the world moves only when the clock has, and only when a read is answered. The
+//!     responder handles packets in the order they arrive, and before each instruction that
+//!     reads (ping, read, sync/fast sync/bulk read) it steps the physics, one step at a time,
+//!     up to the clock's time now. Writes only change the control tables. So a sync write
+//!     (which gets no reply, and which the client may follow with a sleep at once) is always in
+//!     the tables before the physics covers the time after it: the client sleeps after
+//!     commanding and reads after sleeping, and the read is handled after the write. The
+//!     client's work between a read and its write takes no simulated time, as on a
+//!     simulated clock it does not. A test on this clock asserts on simulated time only, and
+//!     runs as fast as the machine goes.
 //! * **Servos**: goal position (116) writes set the simulated actuator's goal (counts, 2048 = 0
 //!   rad = the open position where the tendon is just taut; closing is positive on both servos),
 //!   clamped to the position limits (48, 52); torque enable (64) switches the actuator's
@@ -33,7 +48,11 @@
 //!   contact for 0.3 s, or 2 cm below the fingertips) and both fingers are open again (spools
 //!   within 0.1 rad of open), the string re-places it at a new random pose after `reset_delay`.
 //! * **Faults** ([`FaultPlan`]): corrupt or dropped status packets with a probability, and a
-//!   servo that reports overload or leaves the bus at a time after torque was first switched on.
+//!   servo that reports overload or leaves the bus at a time counted from the end of the first
+//!   grasp: the moment the fingers took the object from the string (the `grasped` event), so
+//!   that a timed fault lands while the object is held, never during the close. (The session's
+//!   grasp then re-tightens and settles for at most `--retighten` + `--settle`, 3 s by default:
+//!   a fault at 3 s or later lands in the plan.) An empty hand counts from the first torque on.
 
 use std::f64::consts::TAU;
 use std::path::Path;
@@ -43,6 +62,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use proprio_hand::{Clock, SimulatedClock};
 use proprio_sim::actuator::{Actuator, Registers};
 use proprio_sim::hand::{object_shape, Hand as SimHand};
 use proprio_sim::{ObjectSpec, SimConfig};
@@ -50,7 +70,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::SharedShape;
 
-use crate::virtual_servo::{State, VirtualServos};
+use crate::virtual_servo::{State, SyncHook, VirtualServos};
 use proprio_hand::servo::{addr, HardwareErrors, ServoModel, CENTRE_COUNT};
 
 /// How long a servo may sit at its current limit before it reports overload (s).
@@ -69,16 +89,18 @@ const OPEN_TOLERANCE: f64 = 0.1;
 const MAX_CATCH_UP_S: f64 = 0.1;
 
 /// Faults to inject, parsed from `corrupt=P,drop=P,overload=ID@T,unplug=ID@T` (any subset;
-/// `overload` and `unplug` may repeat; T in seconds after torque was first switched on).
+/// `overload` and `unplug` may repeat; T in simulated seconds after the end of the first grasp,
+/// when the fingers took the object from the string; with no object, after torque first on).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FaultPlan {
     /// Probability of a corrupt CRC in each status packet.
     pub corrupt: f64,
     /// Probability of each status packet being lost.
     pub drop: f64,
-    /// Servo ID and time (s) at which it reports overload (and shuts down).
+    /// Servo ID and time (s after the grasp) at which it reports overload (and shuts down).
     pub overload: Vec<(u8, f64)>,
-    /// Servo ID and time (s) at which it leaves the bus (unplugged: unpowered, torque off).
+    /// Servo ID and time (s after the grasp) at which it leaves the bus (unplugged: unpowered,
+    /// torque off).
     pub unplug: Vec<(u8, f64)>,
 }
 
@@ -142,8 +164,12 @@ pub struct VirtualHandConfig {
     /// Seeds the object's start poses, the sensor noise and the fault draws.
     pub seed: u64,
     pub faults: FaultPlan,
-    /// Simulated seconds per wall-clock second (1 = real time).
+    /// Simulated seconds per second of the clock (1 = real time).
     pub speed: f64,
+    /// `None`: real time, the world on its own thread. `Some(clock)`: lockstep with the client
+    /// on this clock (a [`SimulatedClock`] shared with the session's hand; see the
+    /// [module documentation](self)).
+    pub clock: Option<Arc<dyn Clock>>,
     /// Sensor noise on the present position and current (the simulator's `[sensor]` section).
     pub noise: bool,
     /// Seconds between a drop (with the hand open) and the object's re-placement.
@@ -163,7 +189,14 @@ impl VirtualHandConfig {
             speed: 1.0,
             noise: true,
             reset_delay: 0.5,
+            clock: None,
         }
+    }
+
+    /// The same in lockstep with `clock` (see [`VirtualHandConfig::clock`]).
+    pub fn lockstep(mut self, clock: Arc<SimulatedClock>) -> Self {
+        self.clock = Some(clock);
+        self
     }
 }
 
@@ -196,7 +229,8 @@ impl Phase {
 pub struct Status {
     /// Simulated time (s).
     pub sim_time: f64,
-    /// How far simulated time is behind `speed` × wall-clock time (s): the machine's lag.
+    /// How far simulated time is behind `speed` × wall-clock time (s): the machine's lag (0 in
+    /// lockstep).
     pub lag_s: f64,
     pub phase: Phase,
     /// Object pose (x, y m, yaw rad) in the palm frame.
@@ -269,7 +303,7 @@ impl VirtualHand {
             t.set(PRESENT_INPUT_VOLTAGE, &120u16.to_le_bytes());
             t.set(PRESENT_TEMPERATURE, &[30]);
         }
-        let servos = VirtualServos::spawn_state(state)?;
+        let lockstep = cfg.clock.clone();
         let mut world = World::new(cfg);
         let shared = Arc::new(Shared {
             status: Mutex::new(world.status(0.0)),
@@ -285,6 +319,24 @@ impl VirtualHand {
             ));
         }
         let stop = Arc::new(AtomicBool::new(false));
+        if let Some(clock) = lockstep {
+            let hook_shared = shared.clone();
+            let start = clock.now();
+            let sim0 = world.hand.time;
+            let speed = world.cfg.speed;
+            state.sync = Some(SyncHook(Box::new(move |bus: &mut State| {
+                let target = sim0 + (clock.now() - start).as_secs_f64() * speed;
+                world.advance_to(bus, target, &hook_shared);
+            })));
+            let servos = VirtualServos::spawn_state(state)?;
+            return Ok(VirtualHand {
+                servos,
+                shared,
+                stop,
+                thread: None,
+            });
+        }
+        let servos = VirtualServos::spawn_state(state)?;
         let thread = {
             let (bus, shared, stop) = (servos.shared(), shared.clone(), stop.clone());
             std::thread::Builder::new()
@@ -309,8 +361,16 @@ impl VirtualHand {
         &self.servos
     }
 
+    /// The world now. (In lockstep, as of the last read answered: [`VirtualHand::catch_up`]
+    /// first to see it at the clock's time.)
     pub fn status(&self) -> Status {
         lock(&self.shared.status).clone()
+    }
+
+    /// In lockstep, steps the world to the clock's time now (as every read does); in real time,
+    /// nothing.
+    pub fn catch_up(&self) {
+        self.servos.catch_up()
     }
 
     /// Events since the last call (object placed, grasped, dropped, faults injected).
@@ -365,7 +425,9 @@ struct World {
     torque_on: [bool; 2],
     limit_units: [u16; 2],
     at_limit: [f64; 2],
-    first_torque_on: Option<f64>,
+    /// When the timed faults' clock started: the first grasp (the first torque on for an empty
+    /// hand).
+    faults_from: Option<f64>,
     overloads: Vec<(u8, f64)>,
     unplugs: Vec<(u8, f64)>,
     events: Vec<Event>,
@@ -397,7 +459,7 @@ impl World {
             torque_on: [false; 2],
             limit_units: [limit; 2],
             at_limit: [0.0; 2],
-            first_torque_on: None,
+            faults_from: None,
             overloads: cfg.faults.overload.clone(),
             unplugs: cfg.faults.unplug.clone(),
             events: Vec::new(),
@@ -460,7 +522,7 @@ impl World {
     /// The firmware's view of the control tables; applies the timed faults.
     fn read_tables(&mut self, bus: &mut State) -> [Command; 2] {
         let now = self.hand.time;
-        if let Some(t0) = self.first_torque_on {
+        if let Some(t0) = self.faults_from {
             let due = |list: &mut Vec<(u8, f64)>| -> Vec<u8> {
                 let (now_due, later): (Vec<_>, Vec<_>) =
                     list.drain(..).partition(|&(_, t)| now - t0 >= t);
@@ -520,7 +582,9 @@ impl World {
             if on && !self.torque_on[i] {
                 let a = &mut self.hand.actuators[i];
                 a.profile = a.theta;
-                self.first_torque_on.get_or_insert(self.hand.time);
+                if self.phase == Phase::Empty {
+                    self.faults_from.get_or_insert(self.hand.time);
+                }
             }
             self.torque_on[i] = on;
             if c.present && c.limit_units != self.limit_units[i] {
@@ -587,6 +651,7 @@ impl World {
                 if pressing && self.steady >= RELEASE_STEADY_S || self.pressing >= RELEASE_HOLD_S {
                     self.hand.release_object();
                     self.phase = Phase::Held;
+                    self.faults_from.get_or_insert(self.hand.time);
                     self.no_contact = 0.0;
                     self.event(format!(
                         "grasped: the string lets go (loads {:.2}, {:.2} N·m)",
@@ -682,7 +747,30 @@ impl World {
         }
     }
 
-    /// The firmware loop: read commands, catch the physics up with the clock, write readings.
+    /// Lockstep: physics steps, each with the firmware's pass (read commands, step, the object's
+    /// life, write readings), up to simulated time `target`; then the status.
+    fn advance_to(&mut self, bus: &mut State, target: f64, shared: &Shared) {
+        let dt = self.cfg.sim.sim.dt;
+        let mut moved = false;
+        // (a hair of slack: the clock's time is a sum of periods, the simulator's of steps)
+        while self.hand.time + dt <= target + 1e-9 {
+            let cmds = self.read_tables(bus);
+            self.apply(&cmds);
+            self.step();
+            self.update_phase(dt);
+            self.write_tables(bus, dt);
+            moved = true;
+        }
+        if moved {
+            *lock(&shared.status) = self.status(0.0);
+            if !self.events.is_empty() {
+                lock(&shared.events).append(&mut self.events);
+            }
+        }
+    }
+
+    /// The firmware loop in real time: read commands, catch the physics up with the clock,
+    /// write readings.
     fn run(mut self, bus: &Arc<Mutex<State>>, shared: &Shared, stop: &AtomicBool) {
         let dt = self.cfg.sim.sim.dt;
         let start = Instant::now();

@@ -18,6 +18,12 @@
 //! with a probability, drop the next n replies or each with a probability, remove a servo from
 //! the bus, set hardware error bits (overload shuts the servo down: torque off, alert bit in
 //! every reply, as the real servo does).
+//!
+//! Two logs, for tests on the wire: every instruction packet received ([`Received`],
+//! [`VirtualServos::take_log`]) and every register write a servo was asked to make, by whatever
+//! instruction (Write, Action of a Reg Write, Sync Write, Bulk Write), with its outcome
+//! ([`RegisterWrite`], [`VirtualServos::take_writes`]): e.g. the last write to torque enable
+//! (address 64) of each servo says whether a session left the torque on.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -192,6 +198,36 @@ pub struct Received {
     pub params: Vec<u8>,
 }
 
+/// One register write, as a servo received it: the servo, the first address, the bytes, and the
+/// status error number of the write (0: done; e.g. 7, access error, refused: nothing changed).
+/// A write to a servo not on the bus is not logged (nobody received it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RegisterWrite {
+    pub id: u8,
+    pub address: u16,
+    pub data: Vec<u8>,
+    pub error: u8,
+}
+
+impl RegisterWrite {
+    /// Whether this write covers `address` and was made; then the byte written there.
+    pub fn byte_at(&self, address: u16) -> Option<u8> {
+        let i = address.checked_sub(self.address)? as usize;
+        (self.error == 0)
+            .then(|| self.data.get(i).copied())
+            .flatten()
+    }
+}
+
+/// What moves the world before a read is answered: see [`State::sync`].
+pub(crate) struct SyncHook(pub(crate) Box<dyn FnMut(&mut State) + Send>);
+
+impl std::fmt::Debug for SyncHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SyncHook")
+    }
+}
+
 /// The received-packet log keeps at most this many entries (the oldest half is dropped), so
 /// that a responder running for hours does not grow without bound.
 const LOG_CAP: usize = 100_000;
@@ -202,6 +238,8 @@ pub(crate) struct State {
     pub(crate) servos: BTreeMap<u8, ServoTable>,
     pub(crate) faults: Faults,
     log: Vec<Received>,
+    /// Every register write (capped as the log is).
+    writes: Vec<RegisterWrite>,
     bad_crc: usize,
     /// Move each servo by [`ServoTable::step`] on every instruction (the plain virtual servos);
     /// off when something else (the simulator of [`crate::virtual_hand`]) moves them.
@@ -210,6 +248,10 @@ pub(crate) struct State {
     rng: u64,
     /// Registered writes (Reg Write) waiting for Action, per servo.
     pending: BTreeMap<u8, (u16, Vec<u8>)>,
+    /// Called before every instruction that reads (ping, read, sync, fast sync and bulk read),
+    /// with the packets before it already handled: the virtual hand in lockstep steps its world
+    /// up to the clock's time here (see `crate::virtual_hand`).
+    pub(crate) sync: Option<SyncHook>,
 }
 
 impl Default for State {
@@ -218,10 +260,12 @@ impl Default for State {
             servos: BTreeMap::new(),
             faults: Faults::default(),
             log: Vec::new(),
+            writes: Vec::new(),
             bad_crc: 0,
             toy_motion: true,
             rng: 0x9E37_79B9_7F4A_7C15,
             pending: BTreeMap::new(),
+            sync: None,
         }
     }
 }
@@ -289,7 +333,25 @@ impl State {
     /// One servo's write (Write, Reg Write's Action, Sync/Bulk Write) with the side effects the
     /// firmware has: a reboot-only torque after a shutdown, and so on (see [`ServoTable::write`]).
     fn write_servo(&mut self, id: u8, a: u16, data: &[u8]) -> Option<u8> {
-        self.servos.get_mut(&id).map(|s| s.write(a, data))
+        let error = self.servos.get_mut(&id).map(|s| s.write(a, data))?;
+        if self.writes.len() >= LOG_CAP {
+            self.writes.drain(..LOG_CAP / 2);
+        }
+        self.writes.push(RegisterWrite {
+            id,
+            address: a,
+            data: data.to_vec(),
+            error,
+        });
+        Some(error)
+    }
+
+    /// Runs the sync hook, if any (see [`State::sync`]).
+    pub(crate) fn catch_up(&mut self) {
+        if let Some(mut hook) = self.sync.take() {
+            (hook.0)(self);
+            self.sync = Some(hook);
+        }
     }
 
     pub(crate) fn handle(&mut self, p: packet::Packet) -> Vec<u8> {
@@ -305,6 +367,12 @@ impl State {
             for s in self.servos.values_mut() {
                 s.step();
             }
+        }
+        if matches!(
+            p.instruction,
+            inst::PING | inst::READ | inst::SYNC_READ | inst::FAST_SYNC_READ | inst::BULK_READ
+        ) {
+            self.catch_up();
         }
         let mut out = Vec::new();
         let ids: Vec<u8> = if p.id == BROADCAST_ID {
@@ -583,6 +651,22 @@ impl VirtualServos {
     /// The instruction packets received so far (and clears the log).
     pub fn take_log(&self) -> Vec<Received> {
         std::mem::take(&mut self.lock().log)
+    }
+
+    /// The register writes received so far (and clears that log), oldest first.
+    pub fn take_writes(&self) -> Vec<RegisterWrite> {
+        std::mem::take(&mut self.lock().writes)
+    }
+
+    /// The register writes received so far, oldest first (the log is kept).
+    pub fn writes(&self) -> Vec<RegisterWrite> {
+        self.lock().writes.clone()
+    }
+
+    /// In lockstep (a virtual hand on a simulated clock), steps the world to the clock's time
+    /// now, as every read does; otherwise nothing.
+    pub fn catch_up(&self) {
+        self.lock().catch_up()
     }
 
     /// How many instruction packets had a bad CRC (and were ignored, as a servo does).

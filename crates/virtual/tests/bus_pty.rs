@@ -323,3 +323,41 @@ fn the_current_limit_is_written_to_address_38_of_every_servo() {
         assert_eq!(&w.params[2..], &400u16.to_le_bytes());
     }
 }
+
+/// Data with a run of three `FF` before an `FD` (`FF FF FF FD`: a present current of -1 beside
+/// a velocity of -1, sensor noise at rest) is stuffed by the servo as the e-manual says, and
+/// `dynamixel2`'s unstuffing leaves the stuffing byte in; `DxlBus::sync_read` still returns
+/// the data asked for (it failed every retry while the values stayed, as they do in
+/// simulated time). The register write log records the write that put the data there.
+#[test]
+fn a_sync_read_of_data_needing_byte_stuffing_after_three_ff_comes_back_whole() {
+    let (v, mut bus) = setup();
+    let tricky = [0xFF, 0xFF, 0xFF, 0xFD];
+    for id in [1, 2] {
+        bus.write(id, addr::GOAL_POSITION, &tricky).unwrap();
+    }
+    let replies = bus.sync_read(&[1, 2], addr::GOAL_POSITION, 4).unwrap();
+    for r in &replies {
+        assert_eq!(r.data, tricky, "servo {}", r.id);
+    }
+    // (and with the retries off: the first reply is read whole)
+    let mut bus = DxlBus::open(v.path(), 57600, BusConfig { retries: 0, ..CFG }).unwrap();
+    let r = bus.sync_read(&[1, 2], addr::GOAL_POSITION, 4).unwrap();
+    assert_eq!(r[1].data, tricky);
+    let writes = v.take_writes();
+    let goals: Vec<_> = writes
+        .iter()
+        .filter(|w| w.address == addr::GOAL_POSITION)
+        .collect();
+    assert_eq!(goals.len(), 2, "{writes:?}");
+    assert!(goals.iter().all(|w| w.data == tricky && w.error == 0));
+    assert_eq!(goals[1].byte_at(addr::GOAL_POSITION + 3), Some(0xFD));
+    // A refused write is logged with its error and changes nothing: EEPROM with torque on.
+    bus.write(1, addr::TORQUE_ENABLE, &[1]).unwrap();
+    assert!(bus.write(1, addr::OPERATING_MODE, &[5]).is_err());
+    let w = v.take_writes();
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert_eq!(w[0].byte_at(addr::TORQUE_ENABLE), Some(1));
+    assert_eq!((w[1].address, w[1].error), (addr::OPERATING_MODE, 7));
+    assert_eq!(w[1].byte_at(addr::OPERATING_MODE), None);
+}
