@@ -187,6 +187,10 @@ pub fn print_report(r: &FidelityReport) {
         r.steps
     );
     print!("{}", r.markdown());
+    println!(
+        "Gain of the replay on the recording (least squares, Σ real·sim / Σ real²; 1.0 = the same amplitude), median [q1–q3]:"
+    );
+    print!("{}", r.gain_markdown());
     if !r.unmatched_real.is_empty() {
         println!(
             "{} recorded episodes have no replay (e.g. no grasp)",

@@ -43,6 +43,10 @@ pub struct PairScore {
     pub ranges: Vec<[f64; 2]>,
     /// Distance (m) between the simulated and the recorded object position at the first state.
     pub start_offset: f64,
+    /// Per channel of [`CHANNELS`]: the [`gain`] of the replay on the recording (1.0 = the same
+    /// amplitude; 0.5 = it moves half as far). NRMSE mixes amplitude and shape; the gain
+    /// separates them.
+    pub gain: Vec<Option<f64>>,
 }
 
 /// First quartile, median and third quartile of a set of values.
@@ -82,6 +86,8 @@ impl Quartiles {
 pub struct GroupSummary {
     /// Per channel of [`CHANNELS`].
     pub nrmse: Vec<Option<Quartiles>>,
+    /// Per channel of [`CHANNELS`]: quartiles of the pairs' [`gain`].
+    pub gain: Vec<Option<Quartiles>>,
     pub pairs: usize,
     /// Replays that dropped where the recording did not.
     pub sim_only_drops: usize,
@@ -133,14 +139,7 @@ impl FidelityReport {
             "---|".repeat(self.channels.len())
         );
         let row = |name: &str, g: &GroupSummary| {
-            let cells: Vec<String> = g
-                .nrmse
-                .iter()
-                .map(|q| match q {
-                    Some(q) => format!("{:.2} [{:.2}–{:.2}]", q.median, q.q1, q.q3),
-                    None => "–".into(),
-                })
-                .collect();
+            let cells: Vec<String> = g.nrmse.iter().map(|q| quartile_cell(q.as_ref())).collect();
             format!(
                 "| {name} | {} | {} | {} | {} |\n",
                 g.pairs,
@@ -154,6 +153,32 @@ impl FidelityReport {
         }
         out += &row("**all**", &self.overall);
         out
+    }
+
+    /// A Markdown table of the gains (replay on recording, least squares): one row per object
+    /// and overall, median [q1–q3] per channel.
+    pub fn gain_markdown(&self) -> String {
+        let mut out = format!(
+            "| object | {} |\n|---|{}\n",
+            self.channels.join(" | "),
+            "---|".repeat(self.channels.len())
+        );
+        let row = |name: &str, g: &GroupSummary| {
+            let cells: Vec<String> = g.gain.iter().map(|q| quartile_cell(q.as_ref())).collect();
+            format!("| {name} | {} |\n", cells.join(" | "))
+        };
+        for (o, g) in &self.per_object {
+            out += &row(o, g);
+        }
+        out += &row("**all**", &self.overall);
+        out
+    }
+}
+
+fn quartile_cell(q: Option<&Quartiles>) -> String {
+    match q {
+        Some(q) => format!("{:.2} [{:.2}–{:.2}]", q.median, q.q1, q.q3),
+        None => "–".into(),
     }
 }
 
@@ -218,6 +243,25 @@ pub fn nrmse(real: &[f64], sim: &[f64]) -> Option<f64> {
     Some((err / scale).sqrt())
 }
 
+/// The least-squares gain of a zero-referenced simulated series on the real one over their
+/// common length, Σ real·sim / Σ real²: the factor by which the simulation scales the real
+/// motion. `None` when the real one does not move or either has a non-finite value.
+pub fn gain(real: &[f64], sim: &[f64]) -> Option<f64> {
+    let n = real.len().min(sim.len());
+    if n < 3 {
+        return None;
+    }
+    let (mut cross, mut scale) = (0.0, 0.0);
+    for t in 0..n {
+        cross += real[t] * sim[t];
+        scale += real[t].powi(2);
+    }
+    if !(cross.is_finite() && scale.is_finite()) || scale <= 1e-24 {
+        return None;
+    }
+    Some(cross / scale)
+}
+
 fn range(s: &[f64]) -> f64 {
     let (lo, hi) = s
         .iter()
@@ -265,18 +309,22 @@ fn score_pair(
             .map(|(r, s)| [range(r), range(s)])
             .collect(),
         start_offset,
+        gain: r.iter().zip(&s).map(|(r, s)| gain(r, s)).collect(),
     }
 }
 
 fn summarize<'a>(pairs: impl Iterator<Item = &'a PairScore> + Clone) -> GroupSummary {
-    let nrmse = (0..CHANNELS.len())
-        .map(|c| {
-            let v: Vec<f64> = pairs.clone().filter_map(|p| p.nrmse[c]).collect();
-            Quartiles::of(&v)
-        })
-        .collect();
+    let quartiles = |of: fn(&PairScore) -> &Vec<Option<f64>>| {
+        (0..CHANNELS.len())
+            .map(|c| {
+                let v: Vec<f64> = pairs.clone().filter_map(|p| of(p)[c]).collect();
+                Quartiles::of(&v)
+            })
+            .collect()
+    };
     GroupSummary {
-        nrmse,
+        nrmse: quartiles(|p| &p.nrmse),
+        gain: quartiles(|p| &p.gain),
         pairs: pairs.clone().count(),
         sim_only_drops: pairs
             .clone()

@@ -6,7 +6,7 @@ use std::path::Path;
 use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
 use proprio_data::{Channel, Dataset, Episode, Role};
 use proprio_sim::calibrate::{calibrate, select_episodes, CalibrationOptions};
-use proprio_sim::fidelity::{fidelity, nrmse};
+use proprio_sim::fidelity::{fidelity, gain, nrmse};
 use proprio_sim::replay::{replay, ReplayColumns, ReplayOptions};
 use proprio_sim::{openhand_objects, paper_objects, SimConfig};
 
@@ -253,6 +253,21 @@ fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
     assert_eq!(r.per_object["cyl30"].nrmse[2].unwrap().median, v(2));
     assert_eq!(nrmse(&[0.0, 1.0, 2.0], &[0.0, 1.0, 2.0]), Some(0.0));
     assert_eq!(nrmse(&[0.0, 0.0, 0.0], &[0.0, 1.0, 2.0]), None);
+    // gains, Σ real·sim / Σ real²: load (0·0 + 10·10 + 20·30 + 30·30) / (100 + 400 + 900) = 8/7;
+    // x still in the replay: 0; yaw the same motion: 1; y never moves: undefined
+    let g = |c: usize| p.gain[c].unwrap();
+    assert!((g(2) - 8.0 / 7.0).abs() < 1e-12, "{}", g(2));
+    assert_eq!(g(4), 0.0);
+    assert!((g(6) - 1.0).abs() < 1e-9, "{}", g(6));
+    assert_eq!(p.gain[5], None);
+    assert_eq!(r.overall.gain[2].unwrap().median, g(2));
+    assert_eq!(gain(&[0.0, 1.0, 2.0], &[0.0, 2.0, 4.0]), Some(2.0));
+    assert_eq!(gain(&[0.0, 0.0, 0.0], &[0.0, 1.0, 2.0]), None);
+    assert!(
+        r.gain_markdown().contains("| cyl30 | 1.00 [1.00–1.00] |"),
+        "{}",
+        r.gain_markdown()
+    );
     // a replay of another recording pairs with nothing
     let mut other = sim.clone();
     other.episodes[0].id = "b".into();
