@@ -5,7 +5,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::Args;
-use proprio_models::{Gamma, MaxFeatures, MiniRocket, RandomForest, Svm};
+use proprio_models::{Gamma, MaxFeatures, MiniRocket, MultiRocketHydra, RandomForest, Svm};
 use proprio_neural::Augment;
 use proprio_zoo::{ModelKind, ModelSpec, Runtime};
 
@@ -63,6 +63,15 @@ pub struct ModelArgs {
     /// MiniRocket: most dilations per kernel
     #[arg(long, default_value_t = MiniRocket::params().get_max_dilations(), value_name = "N")]
     pub minirocket_max_dilations: usize,
+    /// MultiRocket-Hydra: MultiRocket's features per representation (rounded down to a multiple of 84)
+    #[arg(long, default_value_t = MultiRocketHydra::params().get_n_kernels(), value_name = "N")]
+    pub multirocket_kernels: usize,
+    /// MultiRocket-Hydra: Hydra's kernels per group
+    #[arg(long, default_value_t = MultiRocketHydra::params().get_hydra_kernels(), value_name = "K")]
+    pub hydra_kernels: usize,
+    /// MultiRocket-Hydra: Hydra's groups per dilation
+    #[arg(long, default_value_t = MultiRocketHydra::params().get_hydra_groups(), value_name = "G")]
+    pub hydra_groups: usize,
     /// Networks: device to train on: cpu, cuda, cuda:N (cuda needs the `cuda` build feature)
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
@@ -94,6 +103,9 @@ impl ModelArgs {
             augment: self.augment,
             minirocket_features: Some(self.minirocket_features),
             minirocket_max_dilations: Some(self.minirocket_max_dilations),
+            multirocket_kernels: Some(self.multirocket_kernels),
+            hydra_kernels: Some(self.hydra_kernels),
+            hydra_groups: Some(self.hydra_groups),
         }
         .own()
     }

@@ -27,7 +27,7 @@ pub fn majority_table(generalization: bool, row: usize, model: ModelKind) -> Opt
         ModelKind::Tcn => 1,
         ModelKind::Rf => 2,
         ModelKind::Fcnn => 3,
-        ModelKind::Svm | ModelKind::MiniRocket => return None,
+        ModelKind::Svm | ModelKind::MiniRocket | ModelKind::MultiRocketHydra => return None,
     };
     let t: [[f64; 4]; 3] = if generalization {
         [

@@ -10,6 +10,8 @@
 //! `(A + αI)⁻¹ = Q (T + αI)⁻¹ Qᵀ` for every `α` from one reduction: this is all the ridge's
 //! leave-one-out needs, without the eigenvectors of `T`.
 
+#![cfg_attr(feature = "faer", allow(dead_code))]
+
 use rayon::prelude::*;
 
 /// A strided view of a row-major or transposed matrix: element `(i, j)` is
@@ -307,6 +309,74 @@ pub(crate) struct Tridiagonal {
     pub e: Vec<f64>,
     /// `Q`, `m × m` row-major.
     pub q: Vec<f64>,
+}
+
+/// The decomposition the ridge uses: `A = Q T Qᵀ` with `T` tridiagonal. With the `faer`
+/// feature, faer's self-adjoint eigendecomposition `A = V Λ Vᵀ` (`T = Λ`, no sub-diagonal, `Q
+/// = V`); without it our [`tridiagonalize`].
+pub(crate) fn decompose_symmetric(a: Vec<f64>, m: usize) -> Tridiagonal {
+    #[cfg(feature = "faer")]
+    {
+        eigen_faer(a, m)
+    }
+    #[cfg(not(feature = "faer"))]
+    {
+        tridiagonalize(a, m)
+    }
+}
+
+/// faer's self-adjoint eigendecomposition of the symmetric `m × m` matrix `a` (row-major; its
+/// lower triangle is read), on rayon's threads.
+#[cfg(feature = "faer")]
+fn eigen_faer(a: Vec<f64>, m: usize) -> Tridiagonal {
+    use faer::diag::Diag;
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{
+        self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors, SelfAdjointEvdParams,
+    };
+    use faer::{Mat, MatRef, Par, Spec};
+    assert_eq!(a.len(), m * m, "eigen: not a square matrix");
+    if m == 0 {
+        return Tridiagonal {
+            d: vec![],
+            e: vec![],
+            q: vec![],
+        };
+    }
+    let par = Par::rayon(rayon::current_num_threads());
+    let params: Spec<SelfAdjointEvdParams, f64> = Default::default();
+    // Row-major symmetric = column-major symmetric.
+    let am = MatRef::from_column_major_slice(&a, m, m);
+    let mut s = Diag::<f64>::zeros(m);
+    let mut u = Mat::<f64>::zeros(m, m);
+    let mut buf = MemBuffer::new(self_adjoint_evd_scratch::<f64>(
+        m,
+        ComputeEigenvectors::Yes,
+        par,
+        params,
+    ));
+    self_adjoint_evd(
+        am,
+        s.as_mut(),
+        Some(u.as_mut()),
+        par,
+        MemStack::new(&mut buf),
+        params,
+    )
+    .expect("the eigendecomposition of a finite symmetric matrix");
+    drop(a);
+    let d: Vec<f64> = (0..m).map(|i| s[i]).collect();
+    let mut q = vec![0.0; m * m];
+    for j in 0..m {
+        for (i, &v) in u.col(j).iter().enumerate() {
+            q[i * m + j] = v;
+        }
+    }
+    Tridiagonal {
+        d,
+        e: vec![0.0; m - 1],
+        q,
+    }
 }
 
 /// Householder tridiagonalisation of the symmetric `m × m` matrix `a` (row-major, both

@@ -49,7 +49,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::ridge::{default_alphas, fit_inverse_temperature, ridge_classifier_cv, Standardizer};
+use crate::head::{check_memory, ridge_windows, SoftmaxRidge};
+use crate::ridge::{default_alphas, Standardizer};
 use crate::{
     assert_input_shape, check_input_shape, Classifier, ModelError, TimeSteps, Trainer, TrainingSet,
 };
@@ -60,10 +61,6 @@ pub const KERNEL_LENGTH: usize = 9;
 pub const N_KERNELS: usize = 84;
 /// Most channels one (dilation, kernel) pair sums over.
 const MAX_COMBINATION_CHANNELS: usize = 9;
-/// Bounds of the fitted inverse temperature.
-const BETA_BOUNDS: (f64, f64) = (0.01, 100.0);
-/// Estimated memory above which training is refused with advice rather than attempted.
-const MAX_TRAIN_BYTES: f64 = 12.0 * (1u64 << 30) as f64;
 
 /// The 84 kernels: the positions of the three weights 2, in `itertools.combinations(range(9),
 /// 3)` order (the reference's).
@@ -179,8 +176,10 @@ fn quantile_of_sorted(sorted: &[f64], q: f32) -> f32 {
 
 /// One channel's `C_alpha` (the sum of `-x` over the nine dilated taps) and `C_gamma` (the
 /// nine taps of `3x`, zero where they fall in the padding), built as the reference builds
-/// them: `alpha` holds `w` values, `gamma` `9 w`.
-fn channel_arrays(x: &[f32], d: usize, alpha: &mut [f32], gamma: &mut [f32]) {
+/// them: `alpha` holds `w` values, `gamma` `9 w`. The four taps before the centre lie
+/// `(4 - g) d - lag` steps back: `lag` is 0 but for aeon's MultiRocket transform of first
+/// differences (see `multirocket.rs`), which reads them one step late.
+fn channel_arrays(x: &[f32], d: usize, lag: usize, alpha: &mut [f32], gamma: &mut [f32]) {
     let t_len = x.len();
     for t in 0..t_len {
         alpha[t] = -x[t];
@@ -188,7 +187,7 @@ fn channel_arrays(x: &[f32], d: usize, alpha: &mut [f32], gamma: &mut [f32]) {
     }
     // Taps before the centre: index g shifts by (4 - g) d.
     for g in 0..4 {
-        let off = (4 - g) * d;
+        let off = (4 - g) * d - lag;
         let row = &mut gamma[g * t_len..(g + 1) * t_len];
         row[..off].fill(0.0);
         for t in off..t_len {
@@ -209,7 +208,7 @@ fn channel_arrays(x: &[f32], d: usize, alpha: &mut [f32], gamma: &mut [f32]) {
 }
 
 /// Work buffers of one window.
-struct Scratch {
+pub(crate) struct Scratch {
     /// The window channel-major, `c × w`.
     x: Vec<f32>,
     /// `c × w`.
@@ -221,7 +220,7 @@ struct Scratch {
 }
 
 impl Scratch {
-    fn new(w: usize, c: usize) -> Scratch {
+    pub(crate) fn new(w: usize, c: usize) -> Scratch {
         Scratch {
             x: vec![0.0; w * c],
             alpha: vec![0.0; w * c],
@@ -239,12 +238,14 @@ impl Scratch {
         }
     }
 
-    /// `C_alpha`, `C_gamma` of the listed channels at dilation `d`.
-    fn dilate(&mut self, channels: impl Iterator<Item = usize>, w: usize, d: usize) {
+    /// `C_alpha`, `C_gamma` of the listed channels at dilation `d` (taps before the centre
+    /// `lag` steps late, see [`channel_arrays`]).
+    fn dilate(&mut self, channels: impl Iterator<Item = usize>, w: usize, d: usize, lag: usize) {
         for ch in channels {
             channel_arrays(
                 &self.x[ch * w..(ch + 1) * w],
                 d,
+                lag,
                 &mut self.alpha[ch * w..(ch + 1) * w],
                 &mut self.gamma[ch * 9 * w..(ch + 1) * 9 * w],
             );
@@ -402,7 +403,7 @@ impl MiniRocketTransform {
                     let (j, kernel) = (pair / N_KERNELS, pair % N_KERNELS);
                     s.load(windows.get(examples[pair]), w, c);
                     let chans = self.pair_channels(pair);
-                    s.dilate(chans.iter().map(|&ch| ch as usize), w, self.dilations[j]);
+                    s.dilate(chans.iter().map(|&ch| ch as usize), w, self.dilations[j], 0);
                     s.kernel_output(chans, kernel, w);
                     let mut sorted: Vec<f64> = s.out.iter().map(|&v| f64::from(v)).collect();
                     sorted.sort_unstable_by(f64::total_cmp);
@@ -417,7 +418,23 @@ impl MiniRocketTransform {
         Ok(self)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    /// The same transform over the channel combinations of `other`, pair by pair (cycling
+    /// through `other`'s pairs should it have fewer).
+    pub(crate) fn with_channels_of(mut self, other: &MiniRocketTransform) -> Result<Self, String> {
+        let m = other.n_pairs();
+        let mut offsets = vec![0];
+        let mut channels = Vec::new();
+        for pair in 0..self.n_pairs() {
+            channels.extend_from_slice(other.pair_channels(pair % m));
+            offsets.push(channels.len());
+        }
+        self.offsets = offsets;
+        self.channels = channels;
+        self.validate()?;
+        Ok(self)
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), String> {
         let (w, c) = (self.n_timepoints, self.n_channels);
         if w < KERNEL_LENGTH || c == 0 {
             return Err(format!(
@@ -547,6 +564,25 @@ impl MiniRocketTransform {
 
     /// One window's features into `out`.
     fn transform_window(&self, window: &[f32], out: &mut [f32], s: &mut Scratch) {
+        self.for_each_pair(window, s, 0, |f0, region, biases| {
+            for (o, &b) in out[f0..f0 + biases.len()].iter_mut().zip(biases) {
+                *o = ppv(region, b);
+            }
+        });
+    }
+
+    /// Calls `pool(first feature, output, biases)` for every (dilation, kernel) pair of one
+    /// window (time-major), in feature order: `output` is the pair's convolution output,
+    /// restricted to the steps where the kernel lies inside the window for every other pair
+    /// (the reference's padding rule), `biases` the pair's. `lag` as in [`channel_arrays`] (0
+    /// for MiniRocket).
+    pub(crate) fn for_each_pair(
+        &self,
+        window: &[f32],
+        s: &mut Scratch,
+        lag: usize,
+        mut pool: impl FnMut(usize, &[f32], &[f32]),
+    ) {
         let (w, c) = (self.n_timepoints, self.n_channels);
         s.load(window, w, c);
         let mut f0 = 0;
@@ -556,7 +592,7 @@ impl MiniRocketTransform {
             .zip(&self.features_per_dilation)
             .enumerate()
         {
-            s.dilate(0..c, w, d);
+            s.dilate(0..c, w, d, lag);
             let padding = 4 * d;
             for kernel in 0..N_KERNELS {
                 let pair = j * N_KERNELS + kernel;
@@ -567,10 +603,7 @@ impl MiniRocketTransform {
                 } else {
                     &s.out[padding..w - padding]
                 };
-                let biases = &self.biases[f0..f0 + nf];
-                for (o, &b) in out[f0..f0 + nf].iter_mut().zip(biases) {
-                    *o = ppv(region, b);
-                }
+                pool(f0, region, &self.biases[f0..f0 + nf]);
                 f0 += nf;
             }
         }
@@ -578,7 +611,7 @@ impl MiniRocketTransform {
 }
 
 /// What MiniRocket needs of training windows, with messages that say what to change.
-fn check_windows(windows: &Windows) -> Result<(), ModelError> {
+pub(crate) fn check_windows(windows: &Windows) -> Result<(), ModelError> {
     if windows.is_empty() {
         return Err(ModelError::Data("no training windows".into()));
     }
@@ -723,43 +756,11 @@ impl MiniRocketValidParams {
         let p = &self.0;
         check_windows(data.windows)?;
         data.validate()?;
-        let all = data.windows;
-        // Windows of a zero-weight class carry nothing (a ridge weight must be > 0).
-        let keep: Vec<usize> = (0..all.len())
-            .filter(|&i| data.weight_of(i) > 0.0)
-            .collect();
-        let selected;
-        let windows = if keep.len() == all.len() {
-            all
-        } else {
-            selected = all.select(&keep);
-            &selected
-        };
-        if windows.is_empty() {
-            return Err(ModelError::Data(
-                "every training window has class weight 0".into(),
-            ));
-        }
-        let first = windows.labels[0];
-        if windows.labels.iter().all(|&l| l == first) {
-            return Err(ModelError::Data(format!(
-                "all {} training windows are of class {first}: MiniRocket's ridge classifier needs windows of at least two classes \
-                 (add episodes of another object)",
-                windows.len()
-            )));
-        }
+        let windows = ridge_windows(data, "MiniRocket")?;
+        let windows = windows.as_ref();
         let n = windows.len();
         let n_features = N_KERNELS * (p.n_features / N_KERNELS);
-        let small = n.min(n_features) as f64;
-        let bytes = n as f64 * n_features as f64 * if n > n_features { 20.0 } else { 12.0 }
-            + 3.0 * 8.0 * small * small;
-        if bytes > MAX_TRAIN_BYTES {
-            return Err(ModelError::Data(format!(
-                "MiniRocket on {n} training windows of {n_features} features would need about {:.0} GiB for its ridge classifier: \
-                 train on fewer windows (a larger --stride) or fewer features",
-                bytes / (1u64 << 30) as f64
-            )));
-        }
+        check_memory("MiniRocket", n, n_features)?;
         let transform =
             MiniRocketTransform::fit(windows, p.n_features, p.max_dilations, data.seed)?;
         let features = transform.transform(windows)?;
@@ -767,43 +768,13 @@ impl MiniRocketValidParams {
         let scaler = Standardizer::fit(&features, n, pf);
         let x = scaler.apply(&features);
         drop(features);
-        let weights: Vec<f64> = (0..n)
-            .map(|i| data.class_weight.map_or(1.0, |cw| cw[windows.labels[i]]))
-            .collect();
-        let ridge = ridge_classifier_cv(
-            x,
-            n,
-            pf,
-            &windows.labels,
-            data.class_weight.map(|_| &weights[..]),
-            Some(&windows.episodes),
-            &p.alphas,
-        )?;
-        let k = ridge.classes.len();
-        let col: Vec<usize> = windows
-            .labels
-            .iter()
-            .map(|l| ridge.classes.binary_search(l).expect("present class"))
-            .collect();
-        let beta = fit_inverse_temperature(&ridge.held_out, k, &col, &weights, BETA_BOUNDS);
+        let mut head = SoftmaxRidge::fit(x, n, pf, windows, data.class_weight, &p.alphas)?;
         // Standardisation folded into the weights: s = Σ_j coef_j (f_j - μ_j) / σ_j + b.
-        let mut coef = vec![0.0f64; k * pf];
-        let mut intercept = ridge.intercept.clone();
-        for c in 0..k {
-            for j in 0..pf {
-                let v = ridge.coef[c * pf + j] / scaler.scale[j];
-                coef[c * pf + j] = v;
-                intercept[c] -= v * scaler.mean[j];
-            }
-        }
+        head.fold(0, &scaler.mean, &scaler.scale);
         Ok(MiniRocket {
             n_classes: data.n_classes,
             transform,
-            classes: ridge.classes.clone(),
-            coef,
-            intercept,
-            alpha: ridge.alpha,
-            beta,
+            head,
         })
     }
 }
@@ -828,14 +799,9 @@ impl Trainer for MiniRocketValidParams {
 pub struct MiniRocket {
     n_classes: usize,
     transform: MiniRocketTransform,
-    /// Classes present in training: the ridge's columns.
-    classes: Vec<usize>,
-    /// `k × p`, standardisation folded in.
-    coef: Vec<f64>,
-    intercept: Vec<f64>,
-    alpha: f64,
-    /// Inverse temperature of the softmax.
-    beta: f64,
+    /// The ridge on the features, standardisation folded in (serialized as the five fields
+    /// `classes`, `coef`, `intercept`, `alpha`, `beta` that version 1 held here).
+    head: SoftmaxRidge,
 }
 
 /// Format version stored in front of the serialized model.
@@ -854,18 +820,18 @@ impl MiniRocket {
 
     /// The ridge's chosen regularisation.
     pub fn alpha(&self) -> f64 {
-        self.alpha
+        self.head.alpha
     }
 
     /// The fitted inverse temperature `β` of `softmax(β s)`.
     pub fn inverse_temperature(&self) -> f64 {
-        self.beta
+        self.head.beta
     }
 
     /// Ridge scores (`windows.len() × k`, the present classes in increasing order).
     pub fn decision_function(&self, windows: &Windows) -> Result<Vec<f64>, ModelError> {
         self.transform.check_shape(windows)?;
-        let k = self.classes.len();
+        let k = self.head.classes.len();
         let mut out = vec![0.0; windows.len() * k];
         let d = windows.dim();
         out.par_chunks_mut(k)
@@ -884,10 +850,7 @@ impl MiniRocket {
 
     fn scores(&self, x: &[f32], s: &mut Scratch, f: &mut [f32], out: &mut [f64]) {
         self.transform.transform_window(x, f, s);
-        let p = f.len();
-        for (c, o) in out.iter_mut().enumerate() {
-            *o = self.intercept[c] + dot_f32(f, &self.coef[c * p..(c + 1) * p]);
-        }
+        self.head.scores_f32(f, out);
     }
 
     /// Reads a model written by [`Classifier::to_bytes`], checking that it is well formed.
@@ -904,48 +867,12 @@ impl MiniRocket {
             return Err(corrupt(format!("{} trailing bytes", rest.len())));
         }
         model.transform.validate().map_err(corrupt)?;
-        let k = model.classes.len();
-        let p = model.transform.n_features();
-        let classes_ok = k >= 2
-            && model.classes.windows(2).all(|c| c[0] < c[1])
-            && model.classes.iter().all(|&c| c < model.n_classes);
-        if !classes_ok {
-            return Err(corrupt("classes out of order or out of range".into()));
-        }
-        if model.coef.len() != k * p
-            || model.intercept.len() != k
-            || model
-                .coef
-                .iter()
-                .chain(&model.intercept)
-                .any(|v| !v.is_finite())
-            || !(model.beta.is_finite() && model.beta > 0.0)
-            || !(model.alpha.is_finite() && model.alpha > 0.0)
-        {
-            return Err(corrupt(
-                "ridge weights do not fit the features or are not finite".into(),
-            ));
-        }
+        model
+            .head
+            .validate(model.n_classes, model.transform.n_features())
+            .map_err(corrupt)?;
         Ok(model)
     }
-}
-
-/// `Σ f_j w_j` in `f64`, in 4 independent lanes.
-#[inline]
-fn dot_f32(f: &[f32], w: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (fc, wc) = (f.chunks_exact(4), w.chunks_exact(4));
-    let (fr, wr) = (fc.remainder(), wc.remainder());
-    for (a, b) in fc.zip(wc) {
-        for l in 0..4 {
-            acc[l] += f64::from(a[l]) * b[l];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (a, b) in fr.iter().zip(wr) {
-        s += f64::from(*a) * b;
-    }
-    s
 }
 
 impl Classifier for MiniRocket {
@@ -961,7 +888,7 @@ impl Classifier for MiniRocket {
     fn predict_proba(&self, windows: &Windows) -> Vec<f64> {
         assert_input_shape(self.kind(), self.input_shape(), windows);
         let m = self.n_classes;
-        let k = self.classes.len();
+        let k = self.head.classes.len();
         let d = windows.dim();
         let mut out = vec![0.0; windows.len() * m];
         out.par_chunks_mut(m)
@@ -970,15 +897,7 @@ impl Classifier for MiniRocket {
                 || (self.workspace(), vec![0.0f64; k]),
                 |((s, f), sc), (row, x)| {
                     self.scores(x, s, f, sc);
-                    let mx = sc.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
-                    let mut z = 0.0;
-                    for v in sc.iter_mut() {
-                        *v = (self.beta * (*v - mx)).exp();
-                        z += *v;
-                    }
-                    for (c, &v) in self.classes.iter().zip(sc.iter()) {
-                        row[*c] = v / z;
-                    }
+                    self.head.softmax_into(sc, row);
                 },
             );
         out
@@ -1009,7 +928,7 @@ mod tests {
         let x: Vec<f32> = (0..w).map(|t| ((t * 7) % 5) as f32 - 2.0).collect();
         let mut s = Scratch::new(w, 1);
         s.load(&x, w, 1);
-        s.dilate(0..1, w, d);
+        s.dilate(0..1, w, d, 0);
         for kernel in [0, 17, 83] {
             s.kernel_output(&[0], kernel, w);
             for t in 0..w {

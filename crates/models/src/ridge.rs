@@ -24,7 +24,7 @@
 
 use rayon::prelude::*;
 
-use crate::linalg::{cholesky_solve, dot, gram, matmul, tridiagonalize, TriFactor, View};
+use crate::linalg::{cholesky_solve, decompose_symmetric, dot, gram, matmul, TriFactor, View};
 use crate::ModelError;
 
 /// scikit-learn's `np.logspace(-3, 3, 10)`, the `alphas` of aeon's MiniRocket classifier.
@@ -335,7 +335,7 @@ fn eigen_mode(
         b[i * m..(i + 1) * m].copy_from_slice(&g[(i + 1) * n + 1..(i + 2) * n]);
     }
     drop(g);
-    let tri = tridiagonalize(b, m);
+    let tri = decompose_symmetric(b, m);
     // E = P₀ [0; Q'] = [0; Q'] - β v (v[1..]ᵀ Q').
     let mut z = vec![0.0; m];
     for r in 0..m {
@@ -462,7 +462,7 @@ fn covariance_mode(
         let xv = View::new(&xs, n, p);
         matmul(xv.t(), xv)
     };
-    let tri = tridiagonalize(cov, p);
+    let tri = decompose_symmetric(cov, p);
     let zm = matmul(View::new(&xs, n, p), View::new(&tri.q, p, p));
     drop(xs);
     let rows_of_z = |i: usize| &zm[i * p..(i + 1) * p];

@@ -22,12 +22,17 @@ use proprio_models::{
 };
 use serde_json::Value;
 
+/// The committed fixture, or `PROPRIO_MR_FIXTURE` (CI writes a fresh one with aeon).
 fn fixture() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/minirocket_aeon.json"
-    );
-    let text = std::fs::read_to_string(path).expect("the fixture (run make_minirocket_fixture.py)");
+    let path = std::env::var("PROPRIO_MR_FIXTURE").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/fixtures/minirocket_aeon.json"
+        )
+        .to_string()
+    });
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e} (run make_minirocket_fixture.py)"));
     serde_json::from_str(&text).expect("fixture JSON")
 }
 

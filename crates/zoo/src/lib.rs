@@ -1,5 +1,5 @@
 //! The model registry: the one list of the paper's classifiers (§IV-B) and of the extra
-//! models beside them (MiniRocket, not in the paper), their hyper-parameters, how to make a
+//! models beside them (MiniRocket and MultiRocket-Hydra, not in the paper), their hyper-parameters, how to make a
 //! trainer of each, and how to read each back from a model file. The CLI and the experiments
 //! go through it; nothing else lists model kinds.
 //!
@@ -21,6 +21,7 @@
 //! | `lstm` | LSTM | 128, 64, 32 units, last hidden state → softmax |
 //! | `tcn` | TCN | residual blocks of 256, 256, 128 filters, dilations 1, 2, 4 |
 //! | `minirocket` | [`MiniRocket`] (not in the paper) | 84 kernels, 10,000 features, ridge with leave-one-out alpha |
+//! | `multirocket-hydra` | [`MultiRocketHydra`] (not in the paper) | MultiRocket (6,250 kernels, 4 pooling operators, series and differences) + Hydra (8 kernels, 64 groups), the same ridge |
 //!
 //! [`ModelKind::ALL`] is the paper's five (Table I's columns); [`ModelKind::EXTRA`] the models
 //! beyond the paper; [`ModelKind::EVERY`] both, what the command line accepts.
@@ -29,12 +30,14 @@ use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use proprio_models::{Gamma, MaxFeatures, MiniRocket, ModelError, RandomForest, Svm, Trainer};
+use proprio_models::{
+    Gamma, MaxFeatures, MiniRocket, ModelError, MultiRocketHydra, RandomForest, Svm, Trainer,
+};
 use proprio_neural::{Augment, Device, Network, NeuralParams};
 use proprio_recognition::{Decoder, PipelineConfig};
 use serde::{Deserialize, Serialize};
 
-/// The classifiers of the paper (§IV-B), and MiniRocket beside them.
+/// The classifiers of the paper (§IV-B), and MiniRocket and MultiRocket-Hydra beside them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
@@ -45,6 +48,10 @@ pub enum ModelKind {
     Tcn,
     /// MiniRocket with a ridge classifier (Dempster et al. 2021): not in the paper.
     MiniRocket,
+    /// MultiRocket (Tan et al. 2022) and Hydra (Dempster et al. 2023) with MiniRocket's ridge:
+    /// not in the paper.
+    #[serde(rename = "multirocket-hydra")]
+    MultiRocketHydra,
 }
 
 impl ModelKind {
@@ -58,7 +65,7 @@ impl ModelKind {
     ];
 
     /// Models beyond the paper (no column of its tables).
-    pub const EXTRA: [ModelKind; 1] = [ModelKind::MiniRocket];
+    pub const EXTRA: [ModelKind; 2] = [ModelKind::MiniRocket, ModelKind::MultiRocketHydra];
 
     /// Every kind: the paper's ([`ModelKind::ALL`]) then the extra ones.
     pub const EVERY: [ModelKind; ModelKind::ALL.len() + ModelKind::EXTRA.len()] = {
@@ -75,8 +82,8 @@ impl ModelKind {
         every
     };
 
-    /// The command-line name (`rf`, `svm`, `fcnn`, `lstm`, `tcn`, `minirocket`), also the kind
-    /// of the model file.
+    /// The command-line name (`rf`, `svm`, `fcnn`, `lstm`, `tcn`, `minirocket`,
+    /// `multirocket-hydra`), also the kind of the model file.
     pub fn name(self) -> &'static str {
         match self {
             ModelKind::Rf => "rf",
@@ -85,10 +92,12 @@ impl ModelKind {
             ModelKind::Lstm => "lstm",
             ModelKind::Tcn => "tcn",
             ModelKind::MiniRocket => "minirocket",
+            ModelKind::MultiRocketHydra => "multirocket-hydra",
         }
     }
 
-    /// The paper's name (`RF`, `SVM`, `FC-NN`, `LSTM`, `TCN`; `MiniRocket` for the extra one).
+    /// The paper's name (`RF`, `SVM`, `FC-NN`, `LSTM`, `TCN`; `MiniRocket` and
+    /// `MultiRocket-Hydra` for the extra ones).
     pub fn label(self) -> &'static str {
         match self {
             ModelKind::Rf => "RF",
@@ -97,10 +106,11 @@ impl ModelKind {
             ModelKind::Lstm => "LSTM",
             ModelKind::Tcn => "TCN",
             ModelKind::MiniRocket => "MiniRocket",
+            ModelKind::MultiRocketHydra => "MultiRocket-Hydra",
         }
     }
 
-    /// Whether the paper has this classifier (MiniRocket is an extra).
+    /// Whether the paper has this classifier (MiniRocket and MultiRocket-Hydra are extras).
     pub fn in_paper(self) -> bool {
         ModelKind::ALL.contains(&self)
     }
@@ -118,12 +128,16 @@ impl ModelKind {
             ModelKind::MiniRocket => {
                 "MiniRocket (not in the paper): 84 fixed kernels, ~10,000 PPV features, ridge classifier with leave-one-out alpha"
             }
+            ModelKind::MultiRocketHydra => {
+                "MultiRocket-Hydra (not in the paper): MultiRocket's ~50,000 pooled features of the window and its differences and Hydra's competing kernels, ridge classifier with leave-one-out alpha"
+            }
         }
     }
 
     /// Sequence models read a window in time order (statistics of a window are no sequence).
     pub fn reads_sequences(self) -> bool {
-        self == ModelKind::MiniRocket || self.network().is_some_and(|n| n != Network::Fcnn)
+        matches!(self, ModelKind::MiniRocket | ModelKind::MultiRocketHydra)
+            || self.network().is_some_and(|n| n != Network::Fcnn)
     }
 
     /// Networks train by epochs (and draw their own progress bar).
@@ -133,7 +147,10 @@ impl ModelKind {
 
     fn network(self) -> Option<Network> {
         match self {
-            ModelKind::Rf | ModelKind::Svm | ModelKind::MiniRocket => None,
+            ModelKind::Rf
+            | ModelKind::Svm
+            | ModelKind::MiniRocket
+            | ModelKind::MultiRocketHydra => None,
             ModelKind::Fcnn => Some(Network::Fcnn),
             ModelKind::Lstm => Some(Network::Lstm),
             ModelKind::Tcn => Some(Network::Tcn),
@@ -156,7 +173,9 @@ impl FromStr for ModelKind {
             .into_iter()
             .find(|k| k.name().eq_ignore_ascii_case(s) || k.label().eq_ignore_ascii_case(s))
             .ok_or_else(|| {
-                format!("unknown model `{s}`: expected rf, svm, fcnn, lstm, tcn or minirocket")
+                format!(
+                    "unknown model `{s}`: expected rf, svm, fcnn, lstm, tcn, minirocket or multirocket-hydra"
+                )
             })
     }
 }
@@ -229,6 +248,16 @@ pub struct ModelSpec {
     /// MiniRocket: most dilations per kernel (32).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub minirocket_max_dilations: Option<usize>,
+    /// MultiRocket-Hydra: MultiRocket's features asked per representation (6,250; a multiple
+    /// of 84 is used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub multirocket_kernels: Option<usize>,
+    /// MultiRocket-Hydra: Hydra's kernels per group (8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hydra_kernels: Option<usize>,
+    /// MultiRocket-Hydra: Hydra's groups per dilation (64).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hydra_groups: Option<usize>,
 }
 
 impl ModelSpec {
@@ -251,6 +280,9 @@ impl ModelSpec {
             augment: None,
             minirocket_features: None,
             minirocket_max_dilations: None,
+            multirocket_kernels: None,
+            hydra_kernels: None,
+            hydra_groups: None,
         }
     }
 
@@ -290,6 +322,11 @@ impl ModelSpec {
             ModelKind::MiniRocket => {
                 s.minirocket_features = self.minirocket_features;
                 s.minirocket_max_dilations = self.minirocket_max_dilations;
+            }
+            ModelKind::MultiRocketHydra => {
+                s.multirocket_kernels = self.multirocket_kernels;
+                s.hydra_kernels = self.hydra_kernels;
+                s.hydra_groups = self.hydra_groups;
             }
             ModelKind::Fcnn | ModelKind::Lstm | ModelKind::Tcn => {
                 s = ModelSpec {
@@ -363,6 +400,19 @@ pub fn trainer(
                 }
                 if let Some(n) = spec.minirocket_max_dilations {
                     p = p.max_dilations(n);
+                }
+                Box::new(p.check()?)
+            }
+            ModelKind::MultiRocketHydra => {
+                let mut p = MultiRocketHydra::params();
+                if let Some(n) = spec.multirocket_kernels {
+                    p = p.n_kernels(n);
+                }
+                if let Some(n) = spec.hydra_kernels {
+                    p = p.hydra_kernels(n);
+                }
+                if let Some(n) = spec.hydra_groups {
+                    p = p.hydra_groups(n);
                 }
                 Box::new(p.check()?)
             }
@@ -532,6 +582,59 @@ mod tests {
         assert_eq!(every, ModelKind::EVERY.to_vec());
         assert!(ModelKind::MiniRocket.reads_sequences());
         assert!(!ModelKind::MiniRocket.is_network());
+        assert!(!ModelKind::ALL.contains(&ModelKind::MultiRocketHydra));
+        assert!(ModelKind::MultiRocketHydra.reads_sequences());
+        assert!(!ModelKind::MultiRocketHydra.is_network());
+    }
+
+    #[test]
+    fn multirocket_hydra_specs_round_trip_and_refuse_bad_values() {
+        assert_eq!(
+            "multirocket-hydra".parse::<ModelKind>().unwrap(),
+            ModelKind::MultiRocketHydra
+        );
+        assert_eq!(
+            serde_json::to_value(ModelKind::MultiRocketHydra).unwrap(),
+            serde_json::json!("multirocket-hydra")
+        );
+        let spec = ModelSpec {
+            multirocket_kernels: Some(840),
+            hydra_groups: Some(16),
+            minirocket_features: Some(840),
+            ..ModelSpec::new(ModelKind::MultiRocketHydra)
+        };
+        let json = spec.to_json();
+        assert_eq!(
+            json,
+            serde_json::json!({"kind": "multirocket-hydra", "multirocket_kernels": 840, "hydra_groups": 16}),
+            "no MiniRocket setting on MultiRocket-Hydra"
+        );
+        assert_eq!(ModelSpec::from_json(&json), Some(spec.clone().own()));
+        let rt = Runtime::default();
+        let t = trainer(&spec, &PipelineConfig::default(), &rt).unwrap();
+        assert_eq!(t.kind(), "multirocket-hydra");
+        let stats = PipelineConfig {
+            window_features: WindowFeatures::Stats,
+            ..Default::default()
+        };
+        let e = stats.check_trainer(t.as_ref()).unwrap_err().to_string();
+        assert!(e.contains("window_features = raw"), "{e}");
+        for bad in [
+            ModelSpec {
+                hydra_kernels: Some(0),
+                ..ModelSpec::new(ModelKind::MultiRocketHydra)
+            },
+            ModelSpec {
+                multirocket_kernels: Some(10),
+                ..ModelSpec::new(ModelKind::MultiRocketHydra)
+            },
+        ] {
+            let e = trainer(&bad, &PipelineConfig::default(), &rt)
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(e.contains("kernels"), "{e}");
+        }
     }
 
     #[test]

@@ -143,3 +143,60 @@ pub fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
     let out = f();
     (out, t.elapsed().as_secs_f64(), cpu_s() - c)
 }
+
+/// One aeon run: `(fit s, fit CPU s, predict s, predict CPU s, accuracy)`.
+#[allow(dead_code)]
+pub type AeonRow = (f64, f64, f64, f64, f64);
+
+/// Dumps the windows into `dir` and runs `benches/aeon_classifier.py DIR MODEL` with `PYTHON`
+/// (default `python3`): aeon's `model` on the same windows, same threads and seed. `None` (and
+/// what went wrong on stderr) when Python or aeon is missing.
+#[allow(dead_code)]
+pub fn run_aeon(
+    dir: &Path,
+    model: &str,
+    train: &Windows,
+    test: &Windows,
+    n_features: usize,
+    seed: u64,
+) -> Option<AeonRow> {
+    std::fs::create_dir_all(dir).unwrap();
+    write_f32(&dir.join("x_train.f32"), &train.data);
+    write_i32(&dir.join("y_train.i32"), &train.labels);
+    write_f32(&dir.join("x_test.f32"), &test.data);
+    write_i32(&dir.join("y_test.i32"), &test.labels);
+    std::fs::write(
+        dir.join("shape.json"),
+        format!(
+            "{{\"n_train\": {}, \"n_test\": {}, \"w\": {}, \"c\": {}, \"n_features\": {n_features}, \"threads\": {}, \"seed\": {seed}}}",
+            train.len(),
+            test.len(),
+            train.w,
+            train.c,
+            rayon::current_num_threads()
+        ),
+    )
+    .unwrap();
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/aeon_classifier.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(dir)
+        .arg(model)
+        .output()
+        .ok()?;
+    eprint!("{}", String::from_utf8_lossy(&out.stderr));
+    if !out.status.success() {
+        eprintln!("aeon run failed (pip install aeon==1.6.0 torch==2.15.0, or PYTHON=...)");
+        return None;
+    }
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .find_map(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            (f.len() == 6 && f[0] == "aeon").then(|| {
+                let v: Vec<f64> = f[1..].iter().map(|x| x.parse().unwrap()).collect();
+                (v[0], v[1], v[2], v[3], v[4])
+            })
+        })
+}
