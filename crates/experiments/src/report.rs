@@ -161,12 +161,12 @@ pub fn cpu_model() -> String {
 const WHY_WE_DIFFER: &str = "**Why our numbers differ from the paper's.** The paper's \
 tables come from 5,010 episodes recorded on its real hand; ours come from the simulator \
 (`crates/sim`), whose physics is fitted to another hand's recordings (the OpenHand Model-O of \
-`../shared/data/openhand`, episode by episode: `crates/sim/CALIBRATION.md`, fit 6) and never \
-tuned toward the paper. Its measured limits (`crates/sim/README.md`, \"Does shape reach the \
-signals?\"): with one pre-defined plan a Random Forest on angles and torques reaches about \
-41 % of windows and 39 % of episodes (chance 12.5 %; four seed pairs, 35-48 %) with 50 \
-training episodes per object, where the paper's reaches 94 %. Replayed from the recordings, \
-the simulated lag and load follow the real ones better than predicting no motion on the \
+`../shared/data/openhand`, episode by episode: `crates/sim/CALIBRATION.md`, whose fit \
+`crates/sim/config/default.toml` names) and never tuned toward the paper. Its measured limits \
+are in `crates/sim/README.md` (\"Does shape reach the signals?\"): with one pre-defined plan \
+and 50 training episodes per object a Random Forest on angles and torques reaches a fraction \
+of the paper's 94 %. Replayed from the recordings, the simulated lag and load follow the real \
+ones better than predicting no motion on the \
 held-out plan, but the loads sit at the wrong level and scale, so that a forest trained on \
 replays does much worse on the real hand than on replays (experiment 11 gives both). The \
 `quick` protocol trains on far less (see the provenance): fewer episodes, one training \

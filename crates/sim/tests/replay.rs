@@ -279,8 +279,10 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
     let real = recording();
     let fit = real.subset(&[0, 3]);
     let cols = ReplayColumns::openhand();
-    // start from a hand whose tendons are far too soft
-    let base = SimConfig::from_toml_overrides("[tendon]\nstiffness = 3500.0\n").unwrap();
+    // start from a hand whose tendons are far too soft and drag through their routing
+    let base =
+        SimConfig::from_toml_overrides("[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n")
+            .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let opts = CalibrationOptions {
         generations: 3,

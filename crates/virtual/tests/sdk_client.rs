@@ -50,7 +50,9 @@ fn the_dynamixel_sdk_drives_the_virtual_hand() {
         assert_eq!(int(&format!("hardware_{i}")), 0, "{j}");
         assert_eq!(int(&format!("torque_{i}")), 1, "{j}");
         // The fingers followed the goal (200 counts closed), before touching the object: the
-        // present position lags it a little, the current is the springs' small load.
+        // present position lags it a little, and the current (the springs and the gearbox's
+        // friction, 63 counts on the fitted hand) stays below the 80 counts at which a grasp
+        // stops closing, which the object's contact would exceed.
         let goal = j["goal"][i - 1].as_i64().unwrap();
         let pos = int(&format!("position_{i}"));
         assert!(
@@ -58,7 +60,7 @@ fn the_dynamixel_sdk_drives_the_virtual_hand() {
             "servo {i}: goal {goal}, position {pos}"
         );
         let cur = int(&format!("current_{i}"));
-        assert!(cur.abs() < 60, "servo {i}: current {cur}");
+        assert!(cur.abs() < 80, "servo {i}: current {cur}");
         assert_eq!(int(&format!("current_off_{i}")), 0, "{j}");
         assert!(
             (j["bulk_position"][i - 1].as_i64().unwrap() - pos).abs() <= 3,
