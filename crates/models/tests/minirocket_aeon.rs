@@ -15,60 +15,17 @@
 //! * our ridge picks scikit-learn's `α` with its leave-one-out score, and gives its decision
 //!   function, with and without class weights, on both sides of `n = p`, for two classes.
 
-use proprio_data::Windows;
 use proprio_models::{
     balanced_class_weights, minirocket_dilations, ridge_alphas, ridge_classifier_cv,
     MiniRocketTransform,
 };
 use serde_json::Value;
 
-/// The committed fixture, or `PROPRIO_MR_FIXTURE` (CI writes a fresh one with aeon).
+mod aeon;
+use aeon::{floats, ints, windows};
+
 fn fixture() -> Value {
-    let path = std::env::var("PROPRIO_MR_FIXTURE").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tests/fixtures/minirocket_aeon.json"
-        )
-        .to_string()
-    });
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{path}: {e} (run make_minirocket_fixture.py)"));
-    serde_json::from_str(&text).expect("fixture JSON")
-}
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
-fn ints(v: &Value) -> Vec<usize> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_u64().expect("integer") as usize)
-        .collect()
-}
-
-/// `[case][channel][time]` (aeon's layout) as windows `[step][channel]`.
-fn windows(v: &Value, labels: Option<&[usize]>) -> Windows {
-    let cases = v.as_array().unwrap();
-    let c = cases[0].as_array().unwrap().len();
-    let w = cases[0][0].as_array().unwrap().len();
-    let mut out = Windows::new(w, c);
-    for (i, case) in cases.iter().enumerate() {
-        let chans: Vec<Vec<f64>> = case.as_array().unwrap().iter().map(floats).collect();
-        let mut x = vec![0.0f32; w * c];
-        for t in 0..w {
-            for ch in 0..c {
-                x[t * c + ch] = chans[ch][t] as f32;
-            }
-        }
-        out.push(&x, labels.map_or(0, |l| l[i]), i, 0);
-    }
-    out
+    aeon::fixture("PROPRIO_MR_FIXTURE", "minirocket_aeon.json")
 }
 
 fn transform_of(case: &Value) -> MiniRocketTransform {
@@ -114,8 +71,8 @@ fn features_match_aeon_given_its_parameters() {
     for case in fx["transforms"].as_array().unwrap() {
         let name = case["name"].as_str().unwrap();
         let t = transform_of(case);
-        let train = windows(&case["x_train"], None);
-        let test = windows(&case["x_test"], None);
+        let train = windows(&case["x_train"], |_| 0);
+        let test = windows(&case["x_test"], |_| 0);
         assert_eq!(t.input_shape(), (train.w, train.c), "{name}");
         for (x, key) in [(&train, "features_train"), (&test, "features_test")] {
             let ours = t.transform(x).unwrap();
@@ -155,7 +112,7 @@ fn biases_match_aeon_given_its_training_windows() {
     for case in fx["transforms"].as_array().unwrap() {
         let name = case["name"].as_str().unwrap();
         let t = transform_of(case);
-        let train = windows(&case["x_train"], None);
+        let train = windows(&case["x_train"], |_| 0);
         let examples = ints(&case["bias_examples"]);
         let want: Vec<f32> = floats(&case["biases"]).iter().map(|&b| b as f32).collect();
         let refit = t.with_biases_from(&train, &examples).unwrap();

@@ -20,56 +20,15 @@ use proprio_data::Windows;
 use proprio_models::{HydraTransform, MiniRocketTransform, MultiRocketTransform, SparseScaler};
 use serde_json::Value;
 
+mod aeon;
+use aeon::{floats, ints, windows};
+
 fn fixture() -> Value {
-    let path = std::env::var("PROPRIO_MRH_FIXTURE").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tests/fixtures/multirocket_hydra_aeon.json"
-        )
-        .to_string()
-    });
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{path}: {e} (run make_multirocket_hydra_fixture.py)"));
-    serde_json::from_str(&text).expect("fixture JSON")
-}
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
-fn ints(v: &Value) -> Vec<usize> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_u64().expect("integer") as usize)
-        .collect()
+    aeon::fixture("PROPRIO_MRH_FIXTURE", "multirocket_hydra_aeon.json")
 }
 
 fn size(v: &Value) -> usize {
     v.as_u64().expect("integer") as usize
-}
-
-/// `[case][channel][time]` (aeon's layout) as windows `[step][channel]`.
-fn windows(v: &Value) -> Windows {
-    let cases = v.as_array().unwrap();
-    let c = cases[0].as_array().unwrap().len();
-    let w = cases[0][0].as_array().unwrap().len();
-    let mut out = Windows::new(w, c);
-    for (i, case) in cases.iter().enumerate() {
-        let chans: Vec<Vec<f64>> = case.as_array().unwrap().iter().map(floats).collect();
-        let mut x = vec![0.0f32; w * c];
-        for t in 0..w {
-            for ch in 0..c {
-                x[t * c + ch] = chans[ch][t] as f32;
-            }
-        }
-        out.push(&x, i % 3, i, 0);
-    }
-    out
 }
 
 /// First differences in `f32`, as numpy's `np.diff` of float32 series.
@@ -138,7 +97,7 @@ fn multirocket_features_match_aeon_given_its_parameters() {
         let n = t.raw().n_features();
         assert_eq!(t.n_features(), 8 * n);
         for key in ["train", "test"] {
-            let x = windows(&case[format!("x_{key}").as_str()]);
+            let x = windows(&case[format!("x_{key}").as_str()], |i| i % 3);
             let ours = t.transform(&x).unwrap();
             let theirs = floats(&case[format!("features_{key}").as_str()]);
             assert_eq!(ours.len(), x.len() * t.n_features(), "{name}");
@@ -184,7 +143,7 @@ fn multirocket_biases_match_aeon_given_its_training_windows() {
     for case in fx["multirocket"].as_array().unwrap() {
         let name = case["name"].as_str().unwrap();
         let (w, c) = (size(&case["n_timepoints"]), size(&case["n_channels"]));
-        let train = windows(&case["x_train"]);
+        let train = windows(&case["x_train"], |i| i % 3);
         let dyadic = name.starts_with("dyadic");
         for (part, x) in [("raw", train.clone()), ("diff", differences(&train))] {
             // Each with its own channel combinations (what aeon fits the biases with).
@@ -245,7 +204,7 @@ fn hydra_features_match_aeon_given_its_kernels() {
         )
         .expect("aeon's kernels are a valid transform");
         for key in ["train", "test"] {
-            let x = windows(&case[format!("x_{key}").as_str()]);
+            let x = windows(&case[format!("x_{key}").as_str()], |i| i % 3);
             let ours = t.transform(&x).unwrap();
             let theirs = floats(&case[format!("features_{key}").as_str()]);
             // A tie within rounding moves one step's count (and its max) to another kernel.
