@@ -3,32 +3,13 @@
 //! bit-identical probabilities, the same model on any number of threads, and clear errors on
 //! unusable training data.
 
-use std::path::{Path, PathBuf};
-
 use proprio_data::Windows;
 use proprio_models::{
     decode, Classifier, ModelError, MultiRocketHydra, MultiRocketTransform, Trainer, TrainingSet,
 };
 
-fn basic_motions() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/uea/BasicMotions")
-}
-
-/// A `.ts` file as windows of the whole series (one per series, its index as episode).
-fn read(path: &Path, classes: &mut Vec<String>) -> Windows {
-    let ds = proprio_data::io::read_ts(path).unwrap_or_else(|e| panic!("{e}"));
-    if classes.is_empty() {
-        classes.extend(ds.classes.iter().cloned());
-    }
-    assert_eq!(&ds.classes, classes);
-    let w = ds.episodes[0].len();
-    let mut out = Windows::new(w, ds.episodes[0].n_channels);
-    for (i, ep) in ds.episodes.iter().enumerate() {
-        let label = classes.iter().position(|c| *c == ep.label).unwrap();
-        out.push_episode(ep, w, label, i);
-    }
-    out
-}
+mod series;
+use series::{basic_motions, read, waves};
 
 /// The published MiniRocket figure on BasicMotions is 1.0 (MR-Hydra has none published for it);
 /// the test asks for at least 0.99, the issue's ±0.01, with aeon's default hyper-parameters.
@@ -71,35 +52,6 @@ fn basic_motions_test_accuracy_is_at_least_0_99() {
 
 fn defaults() -> proprio_models::MultiRocketHydraValidParams {
     MultiRocketHydra::params().check().unwrap()
-}
-
-/// Windows of `k` classes: noisy sine waves of class-dependent frequency, over `c` channels,
-/// several windows per episode.
-fn waves(k: usize, episodes_per_class: usize, w: usize, c: usize, seed: u64) -> Windows {
-    let mut out = Windows::new(w, c);
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let mut noise = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((state >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
-    };
-    for e in 0..k * episodes_per_class {
-        let class = e % k;
-        for start in [0, 3, 6] {
-            let mut x = vec![0.0f32; w * c];
-            for t in 0..w {
-                for ch in 0..c {
-                    let phase = (t + start) as f32 * (class + 1) as f32 * 0.3 + ch as f32;
-                    x[t * c + ch] = phase.sin() + 0.3 * noise();
-                }
-            }
-            out.push(&x, class, e, start);
-        }
-    }
-    out
 }
 
 fn small() -> proprio_models::MultiRocketHydraValidParams {
