@@ -18,6 +18,17 @@ pub struct ReproduceArgs {
     /// realtime, snapshots, real, simreal (or their numbers 1-11)
     #[arg(long, value_name = "A,B", value_parser = parse_only)]
     pub only: Option<std::vec::Vec<Experiment>>,
+    /// Models beyond the paper run after its five in Table I, as extra columns marked "not in
+    /// the paper" (no paper figure beside them): minirocket, multirocket-hydra, or none
+    /// (default, --quick too: both; seconds on the quick data)
+    #[arg(long, value_name = "M,N|none", value_parser = parse_extras)]
+    pub extras: Option<std::vec::Vec<proprio_zoo::ModelKind>>,
+    /// Models beyond the paper run on the real recordings (experiment 10), marked as in
+    /// Table I: minirocket, multirocket-hydra, or none (default: both; --quick: none, as they
+    /// would add hours to it: 3 minutes a MiniRocket unit, 10 a MultiRocket-Hydra one, 35 units
+    /// each)
+    #[arg(long, value_name = "M,N|none", value_parser = parse_extras)]
+    pub real_extras: Option<std::vec::Vec<proprio_zoo::ModelKind>>,
     /// Retrainings per point of the fraction and window-length curves (paper: 20)
     #[arg(long, value_name = "N")]
     pub repeats: Option<usize>,
@@ -55,6 +66,10 @@ fn parse_only(s: &str) -> Result<Vec<Experiment>, String> {
     Experiment::parse_list(s)
 }
 
+fn parse_extras(s: &str) -> Result<Vec<proprio_zoo::ModelKind>, String> {
+    Protocol::parse_extras(s)
+}
+
 pub fn run(args: &ReproduceArgs) -> Result<()> {
     let mut p = if args.quick {
         Protocol::quick()
@@ -75,6 +90,12 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     }
     if let Some(s) = args.real_stride {
         p.real_stride = s;
+    }
+    if let Some(x) = &args.extras {
+        p.extras = x.clone();
+    }
+    if let Some(x) = &args.real_extras {
+        p.real_extras = x.clone();
     }
     if let Some(k) = args.plans {
         p.plans = (k > 0).then_some(k);

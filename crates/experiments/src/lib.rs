@@ -4,13 +4,22 @@
 //! it applies, on the real OpenHand recordings, and writes a report with the paper's figures
 //! beside ours.
 //!
-//! * [`protocol`]: sizes — the paper's, or a quick run.
+//! * [`protocol`]: sizes — the paper's, or a quick run — and the models of each experiment,
+//!   with the extras beyond the paper ([`Protocol::extras`]).
 //! * [`run`]: datasets, units of work (one fit and its scores), the resumable cache.
 //! * [`score`]: single-inference and majority-vote success from window distributions.
 //! * [`experiments`]: the registry of the experiments (the paper's ten and the simulation against the real hand), one module each (units, tables,
 //!   figures, records).
 //! * [`paper`]: the paper's published numbers, printed beside ours.
 //! * [`report`]: `report.md`, `results.json`, `results.csv`.
+//!
+//! Models beyond the paper ([`ModelKind::EXTRA`]: MiniRocket and MultiRocket-Hydra) run in
+//! Table I (experiment 1) and on the real recordings (experiment 10) as extra columns after
+//! the paper's five, headed "… (not in the paper)" ([`report::model_header`]); their records
+//! have `model_in_paper = false` and never a paper figure ([`report::Record::paper`] drops
+//! one), so no difference to the paper is computed for them. [`Protocol::paper`] runs both,
+//! [`Protocol::quick`] MiniRocket only (MultiRocket-Hydra costs minutes there); `proprio
+//! reproduce --extras` chooses. Their units share the cache with the paper's models'.
 //!
 //! ```no_run
 //! use proprio_experiments::{reproduce, Experiment, Options, Protocol};

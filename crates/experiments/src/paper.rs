@@ -1,4 +1,6 @@
-//! The paper's published figures, to print beside ours (never used to compute anything).
+//! The paper's published figures, to print beside ours (never used to compute anything). The
+//! models beyond the paper ([`ModelKind::EXTRA`]) have none: every lookup gives `None` for
+//! them, so their columns are never compared.
 
 use proprio_zoo::ModelKind;
 
@@ -14,7 +16,7 @@ pub fn table1(features: &str, model: ModelKind) -> Option<f64> {
     Some(row[column(model)?])
 }
 
-/// Table I's column order: LSTM, TCN, FC-NN, RF, SVM.
+/// Table I's column order: LSTM, TCN, FC-NN, RF, SVM (`None` for a model not in the paper).
 fn column(model: ModelKind) -> Option<usize> {
     ModelKind::ALL.iter().position(|m| *m == model)
 }
@@ -83,5 +85,22 @@ mod tests {
         assert_eq!(majority_table(true, 0, ModelKind::Rf), Some(95.50));
         assert_eq!(majority_table(true, 0, ModelKind::Svm), None);
         assert_eq!(table4("square").unwrap().2, 86.0);
+    }
+
+    #[test]
+    fn models_beyond_the_paper_have_no_figure() {
+        for m in ModelKind::EXTRA {
+            for f in ["torques", "torques,actions", "torques,angles", "all"] {
+                assert_eq!(table1(f, m), None, "{m} {f}");
+            }
+            for row in 0..3 {
+                assert_eq!(majority_table(false, row, m), None, "{m}");
+                assert_eq!(majority_table(true, row, m), None, "{m}");
+            }
+        }
+        // Every row of the paper's models has its five figures.
+        for m in ModelKind::ALL {
+            assert!(table1("all", m).is_some(), "{m}");
+        }
     }
 }

@@ -66,6 +66,18 @@ pub struct Protocol {
     pub main_model: ModelKind,
     /// Models run on the real OpenHand recordings.
     pub real_models: Vec<ModelKind>,
+    /// Models beyond the paper (of [`ModelKind::EXTRA`]) run after the paper's in Table I, as
+    /// extra columns marked "not in the paper" with no paper figure beside them
+    /// ([`Protocol::table1_columns`]). Left out of the cache's tag, as `real_extras`: their
+    /// units are keyed by model like every other, so a run with other extras reuses every
+    /// cached unit of the paper's models (and an empty list serializes as nothing, keeping the
+    /// tags of caches made before the field).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extras: Vec<ModelKind>,
+    /// Models beyond the paper run after `real_models` on the real recordings, marked as in
+    /// Table I ([`Protocol::real_columns`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub real_extras: Vec<ModelKind>,
     /// Cross-validation folds by plan on the real recordings.
     pub real_folds: usize,
     /// Training window stride on the real recordings (their episodes are long).
@@ -78,7 +90,8 @@ pub struct Protocol {
 const PLANS: Option<usize> = Some(1);
 
 impl Protocol {
-    /// The paper's protocol: 5,010 training and 860 test episodes, 20 repeats, 100 epochs.
+    /// The paper's protocol: 5,010 training and 860 test episodes, 20 repeats, 100 epochs;
+    /// and both extras beside the paper's models in Table I and on the real recordings.
     pub fn paper() -> Protocol {
         Protocol {
             name: "paper".into(),
@@ -102,6 +115,8 @@ impl Protocol {
             ],
             main_model: ModelKind::Tcn,
             real_models: ModelKind::ALL.to_vec(),
+            extras: ModelKind::EXTRA.to_vec(),
+            real_extras: ModelKind::EXTRA.to_vec(),
             real_folds: 7,
             real_stride: 10,
             plans: PLANS,
@@ -110,7 +125,7 @@ impl Protocol {
 
     /// Every experiment, in minutes on two cores: 40 training and 12 test episodes per object,
     /// 2 repeats, a few points per curve, one training window per episode, networks for at
-    /// most 8 epochs.
+    /// most 8 epochs; both extras in Table I, none on the real recordings.
     pub fn quick() -> Protocol {
         Protocol {
             name: "quick".into(),
@@ -137,6 +152,12 @@ impl Protocol {
             ],
             main_model: ModelKind::Tcn,
             real_models: vec![ModelKind::Rf, ModelKind::Fcnn],
+            // Both extras in Table I (seconds on the quick data), none on the real recordings:
+            // there a unit of MiniRocket took 3 minutes and one of MultiRocket-Hydra 10 (7,500
+            // windows per fold at stride 50; 35 units each), where RF's and FC-NN's 70 took 3
+            // minutes together (README.md, "Reproducing the paper"). `--real-extras` adds them.
+            extras: ModelKind::EXTRA.to_vec(),
+            real_extras: vec![],
             real_folds: 7,
             real_stride: 50,
             plans: PLANS,
@@ -152,6 +173,52 @@ impl Protocol {
                 n.div_ceil(k.max(1)).max(1)
             }
         }
+    }
+
+    /// Table I's columns: the paper's models, then the extras.
+    pub fn table1_columns(&self) -> Vec<ModelKind> {
+        self.table1_models
+            .iter()
+            .chain(&self.extras)
+            .copied()
+            .collect()
+    }
+
+    /// The columns of the real recordings' tables: the paper's models, then the extras.
+    pub fn real_columns(&self) -> Vec<ModelKind> {
+        self.real_models
+            .iter()
+            .chain(&self.real_extras)
+            .copied()
+            .collect()
+    }
+
+    /// Parses `--extras` and `--real-extras`: `none`, or models of [`ModelKind::EXTRA`]
+    /// separated by commas.
+    pub fn parse_extras(s: &str) -> Result<Vec<ModelKind>, String> {
+        let expected = || format!("{} or none", ModelKind::EXTRA.map(|m| m.name()).join(", "));
+        if s.trim().eq_ignore_ascii_case("none") {
+            return Ok(Vec::new());
+        }
+        let mut out: Vec<ModelKind> = Vec::new();
+        for x in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            let m: ModelKind = x
+                .parse()
+                .map_err(|_| format!("unknown extra model `{x}`: expected {}", expected()))?;
+            if m.in_paper() {
+                return Err(format!(
+                    "`{x}` is one of the paper's models, always run: the extras are {}",
+                    expected()
+                ));
+            }
+            if !out.contains(&m) {
+                out.push(m);
+            }
+        }
+        if out.is_empty() {
+            return Err(format!("no extra model given: expected {}", expected()));
+        }
+        Ok(out)
     }
 
     /// Checks the lists are usable.
@@ -178,6 +245,17 @@ impl Protocol {
             self.steps + 1
         );
         anyhow::ensure!(self.plans != Some(0), "need at least 1 action plan");
+        for (name, list) in [("extras", &self.extras), ("real_extras", &self.real_extras)] {
+            for (i, m) in list.iter().enumerate() {
+                anyhow::ensure!(
+                    !m.in_paper(),
+                    "{name}: {} is one of the paper's models (the extras are {})",
+                    m.name(),
+                    ModelKind::EXTRA.map(|m| m.name()).join(", ")
+                );
+                anyhow::ensure!(!list[..i].contains(m), "{name}: {} given twice", m.name());
+            }
+        }
         anyhow::ensure!(
             self.real_folds >= 2,
             "need at least 2 folds on the real recordings"
@@ -212,5 +290,66 @@ mod tests {
         assert_eq!(Protocol::paper().train_stride(101, 10), 1);
         q.validate().unwrap();
         Protocol::paper().validate().unwrap();
+    }
+
+    #[test]
+    fn extras_come_after_the_papers_models_and_parse() {
+        let p = Protocol::paper();
+        assert_eq!(p.extras, ModelKind::EXTRA);
+        for cols in [p.table1_columns(), p.real_columns()] {
+            assert_eq!(cols[..5], ModelKind::ALL);
+            assert_eq!(cols[5..], ModelKind::EXTRA);
+        }
+        let q = Protocol::quick();
+        assert_eq!(q.table1_columns()[5..], ModelKind::EXTRA);
+        assert_eq!(q.real_columns(), vec![ModelKind::Rf, ModelKind::Fcnn]);
+        let mut r = q.clone();
+        r.real_extras = vec![ModelKind::MultiRocketHydra];
+        assert_eq!(
+            r.real_columns(),
+            vec![ModelKind::Rf, ModelKind::Fcnn, ModelKind::MultiRocketHydra]
+        );
+        assert_eq!(Protocol::parse_extras("none").unwrap(), vec![]);
+        assert_eq!(
+            Protocol::parse_extras("multirocket-hydra, MiniRocket,minirocket").unwrap(),
+            vec![ModelKind::MultiRocketHydra, ModelKind::MiniRocket]
+        );
+        let e = Protocol::parse_extras("rf").unwrap_err();
+        assert!(
+            e.contains("paper") && e.contains("multirocket-hydra"),
+            "{e}"
+        );
+        let e = Protocol::parse_extras("rocket").unwrap_err();
+        assert!(e.contains("`rocket`") && e.contains("none"), "{e}");
+        assert!(Protocol::parse_extras(",").is_err());
+        let mut bad = Protocol::quick();
+        bad.extras = vec![ModelKind::Tcn];
+        assert!(bad.validate().unwrap_err().to_string().contains("tcn"));
+        bad.extras = vec![ModelKind::MiniRocket, ModelKind::MiniRocket];
+        assert!(bad.validate().unwrap_err().to_string().contains("twice"));
+        bad.extras = vec![];
+        bad.real_extras = vec![ModelKind::Rf];
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("real_extras") && e.contains("rf"), "{e}");
+    }
+
+    /// An empty list of extras serializes as nothing: the cache tags of protocols from before
+    /// the field stay the same.
+    #[test]
+    fn no_extras_serialize_as_before() {
+        let mut p = Protocol::paper();
+        p.extras.clear();
+        p.real_extras.clear();
+        let v = serde_json::to_value(&p).unwrap();
+        assert!(
+            v.get("extras").is_none() && v.get("real_extras").is_none(),
+            "{v}"
+        );
+        let back: Protocol = serde_json::from_value(v).unwrap();
+        assert_eq!(back, p);
+        assert!(serde_json::to_value(Protocol::quick())
+            .unwrap()
+            .get("extras")
+            .is_some());
     }
 }

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
+use proprio_zoo::ModelKind;
 use serde::{Deserialize, Serialize};
 
 use crate::run::{write_atomic, write_json};
@@ -18,10 +19,10 @@ pub struct Table {
 }
 
 impl Table {
-    pub fn new(caption: impl Into<String>, header: &[&str]) -> Table {
+    pub fn new<S: AsRef<str>>(caption: impl Into<String>, header: &[S]) -> Table {
         Table {
             caption: caption.into(),
-            header: header.iter().map(|s| s.to_string()).collect(),
+            header: header.iter().map(|s| s.as_ref().to_string()).collect(),
             rows: Vec::new(),
         }
     }
@@ -61,8 +62,28 @@ pub struct Record {
     /// Success rate in [0, 1] (mean over repeats where `std` is set).
     pub value: f64,
     pub std: Option<f64>,
-    /// The paper's figure in [0, 1], if it reports one.
+    /// The paper's figure in [0, 1], if it reports one (never for a model not in the paper).
     pub paper: Option<f64>,
+    /// Whether the model is one of the paper's; `false` for the extras (MiniRocket,
+    /// MultiRocket-Hydra), whose rows are "not in the paper".
+    #[serde(default = "in_paper_by_default")]
+    pub model_in_paper: bool,
+}
+
+fn in_paper_by_default() -> bool {
+    true
+}
+
+/// How the report marks what the paper does not have (a model's column, its rows).
+pub const NOT_IN_PAPER: &str = "not in the paper";
+
+/// A model's column header: its label, marked "(not in the paper)" for the extras.
+pub fn model_header(m: ModelKind) -> String {
+    if m.in_paper() {
+        m.label().to_string()
+    } else {
+        format!("{} ({NOT_IN_PAPER})", m.label())
+    }
 }
 
 impl Record {
@@ -78,9 +99,10 @@ impl Record {
         self
     }
 
-    /// The paper's figure, where it has one.
+    /// The paper's figure, where it has one; none for a model not in the paper, whatever is
+    /// given, so that an extra is never compared with a figure of another model.
     pub fn paper(mut self, paper: Option<f64>) -> Self {
-        self.paper = paper;
+        self.paper = paper.filter(|_| self.model_in_paper);
         self
     }
 }
@@ -245,6 +267,11 @@ mod tests {
         assert!(
             md.contains("| features | RF |\n| --- | ---: |\n| torques | 60.0 (62.4, -2.4) |"),
             "{md}"
+        );
+        assert_eq!(model_header(ModelKind::Rf), "RF");
+        assert_eq!(
+            model_header(ModelKind::MultiRocketHydra),
+            "MultiRocket-Hydra (not in the paper)"
         );
     }
 }

@@ -222,8 +222,15 @@ impl Runner {
             let len = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
             (p.display().to_string(), len)
         });
+        // The extras only add units, each keyed by its model (`Unit::key`): left out, so that a
+        // run with other extras shares the cache and its units of the paper's models.
+        let tagged = Protocol {
+            extras: Vec::new(),
+            real_extras: Vec::new(),
+            ..opts.protocol.clone()
+        };
         let tag = hash_of(&(
-            &opts.protocol,
+            &tagged,
             opts.seed,
             env!("CARGO_PKG_VERSION"),
             CACHE_GENERATION,

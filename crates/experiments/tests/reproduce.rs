@@ -20,14 +20,18 @@ fn tiny() -> Protocol {
     p.models = vec![ModelKind::Rf];
     p.main_model = ModelKind::Rf;
     p.real_models = vec![ModelKind::Rf];
+    // No extras here; `extras_are_columns_marked_not_in_the_paper_and_share_the_cache` adds one.
+    p.extras = vec![];
+    p.real_extras = vec![];
     p.real_folds = 2;
     p.real_stride = 100;
     p.budget.epochs = Some(2);
     p
 }
 
-/// A few real episodes of every object from every plan, as a native Parquet file.
-fn real_subset(dir: &Path) -> Option<std::path::PathBuf> {
+/// A few real episodes of every object from every plan, as a native Parquet file; each cut to
+/// its first `cut` states where given (fewer windows to score).
+fn real_subset(dir: &Path, cut: Option<usize>) -> Option<std::path::PathBuf> {
     let src =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/openhand/train.csv.gz");
     if !src.exists() {
@@ -45,8 +49,15 @@ fn real_subset(dir: &Path) -> Option<std::path::PathBuf> {
             *n <= 1 && e.len() >= 100
         })
         .collect();
+    let mut sub = ds.subset(&idx);
+    if let Some(n) = cut {
+        for e in &mut sub.episodes {
+            let keep = n.min(e.len()) * e.n_channels;
+            e.values.truncate(keep);
+        }
+    }
     let path = dir.join("openhand.parquet");
-    write_parquet(&ds.subset(&idx), &path).unwrap();
+    write_parquet(&sub, &path).unwrap();
     Some(path)
 }
 
@@ -64,7 +75,7 @@ fn opts(out: &Path, openhand: Option<std::path::PathBuf>) -> Options {
 #[test]
 fn every_experiment_reports_resumes_and_repeats() {
     let dir = tempfile::tempdir().unwrap();
-    let real = real_subset(dir.path());
+    let real = real_subset(dir.path(), None);
     let a = dir.path().join("a");
     let s = reproduce(opts(&a, real.clone()), &Experiment::ALL).unwrap();
     assert_eq!(s.experiments.len(), Experiment::ALL.len());
@@ -238,4 +249,181 @@ fn a_changed_protocol_gets_its_own_cache_and_a_cut_run_refits_only_what_is_missi
             .collect()
     };
     assert_eq!(records(&first), records(&again));
+}
+
+/// The extras (MiniRocket here, in both lists): columns after the paper's models in Table I
+/// and on the real hand, marked "not in the paper" in the Markdown, `model_in_paper = false` in the CSV and
+/// JSON, never beside a paper figure; and their units share the cache with the paper's models'
+/// (keyed by model: adding an extra fits only its units, taking it away again refits nothing).
+#[test]
+fn extras_are_columns_marked_not_in_the_paper_and_share_the_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    // Real episodes of 130 states: MiniRocket scores each of their 31 windows at w = 100.
+    let real = real_subset(dir.path(), Some(130));
+    let out = dir.path().join("out");
+    let mut only = vec![Experiment::Table1];
+    if real.is_some() {
+        only.push(Experiment::Real);
+    }
+    let records = |s: &proprio_experiments::Summary| -> Vec<String> {
+        s.experiments
+            .iter()
+            .flat_map(|e| e.records.iter().map(|r| format!("{r:?}")))
+            .collect()
+    };
+    let caches = |out: &Path| -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(out.join("cache"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect()
+    };
+    let models = |out: &Path| -> std::collections::BTreeMap<String, std::time::SystemTime> {
+        let c = caches(out);
+        assert_eq!(c.len(), 1, "one cache for every list of extras: {c:?}");
+        std::fs::read_dir(c[0].join("models"))
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    e.metadata().unwrap().modified().unwrap(),
+                )
+            })
+            .collect()
+    };
+
+    // The paper's models alone.
+    let plain = reproduce(opts(&out, real.clone()), &only).unwrap();
+    let before = models(&out);
+    assert!(before.keys().all(|k| !k.starts_with("minirocket")));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(!md.contains("not in the paper"), "{md}");
+
+    // With MiniRocket: only its units are fitted, in the same cache.
+    let mut with = opts(&out, real.clone());
+    with.protocol.extras = vec![ModelKind::MiniRocket];
+    with.protocol.real_extras = vec![ModelKind::MiniRocket];
+    let s = reproduce(with, &only).unwrap();
+    let after = models(&out);
+    for (k, t) in &before {
+        assert_eq!(after.get(k), Some(t), "{k} was refitted");
+    }
+    let added: Vec<&String> = after.keys().filter(|k| !before.contains_key(*k)).collect();
+    // Four feature combinations at w = 100; on the real hand five units per fold.
+    let expected = 4 + if real.is_some() { 2 * 5 } else { 0 };
+    assert_eq!(added.len(), expected, "{added:?}");
+    assert!(
+        added.iter().all(|k| k.starts_with("minirocket_")),
+        "{added:?}"
+    );
+
+    // Table I: the paper's two columns of this protocol, then the extra, marked.
+    let t1 = s.experiments.iter().find(|e| e.id == "table1").unwrap();
+    let t = &t1.tables[0];
+    assert_eq!(
+        t.header,
+        [
+            "Feature combination (n)",
+            "RF",
+            "FC-NN",
+            "MiniRocket (not in the paper)"
+        ]
+    );
+    for row in &t.rows {
+        // "ours (paper, difference)" for the paper's models, ours alone for the extra.
+        assert!(row[1].contains('(') && row[2].contains('('), "{row:?}");
+        assert!(
+            !row[3].contains('(') && row[3].parse::<f64>().is_ok(),
+            "{row:?}"
+        );
+    }
+    assert!(
+        t1.notes
+            .iter()
+            .any(|n| n.contains("MiniRocket (not in the paper)")),
+        "{:?}",
+        t1.notes
+    );
+    // Records: the extra's are marked and never carry a paper figure; the paper's models'
+    // are unchanged by the extra beside them.
+    let extra: Vec<_> = s
+        .experiments
+        .iter()
+        .flat_map(|e| &e.records)
+        .filter(|r| r.model == "minirocket")
+        .collect();
+    assert!(!extra.is_empty());
+    for r in &extra {
+        assert!(!r.model_in_paper && r.paper.is_none(), "{r:?}");
+    }
+    let paper_models: Vec<String> = s
+        .experiments
+        .iter()
+        .flat_map(|e| &e.records)
+        .filter(|r| r.model != "minirocket")
+        .map(|r| format!("{r:?}"))
+        .collect();
+    assert_eq!(paper_models, records(&plain));
+    assert!(t1
+        .records
+        .iter()
+        .filter(|r| r.model != "minirocket")
+        .all(|r| r.model_in_paper && r.paper.is_some()));
+    if real.is_some() {
+        let re = s.experiments.iter().find(|e| e.id == "real").unwrap();
+        assert_eq!(re.tables.len(), 2);
+        for t in &re.tables {
+            assert_eq!(
+                t.header.last().unwrap(),
+                "MiniRocket (not in the paper)",
+                "{}",
+                t.caption
+            );
+        }
+        assert!(re
+            .records
+            .iter()
+            .any(|r| r.model == "minirocket" && !r.model_in_paper));
+    }
+    // The Markdown, the CSV (a `model_in_paper` column, empty `paper`) and the JSON say so too.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| MiniRocket (not in the paper) |"), "{md}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(
+        csv.starts_with(
+            "experiment,dataset,model,features,window,metric,x,value,std,paper,model_in_paper\n"
+        ),
+        "{csv}"
+    );
+    let mini: Vec<&str> = csv.lines().filter(|l| l.contains(",minirocket,")).collect();
+    assert_eq!(mini.len(), extra.len());
+    assert!(mini.iter().all(|l| l.ends_with(",,false")), "{mini:?}");
+    assert!(csv
+        .lines()
+        .skip(1)
+        .filter(|l| !l.contains(",minirocket,"))
+        .all(|l| l.ends_with(",true")));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    for list in ["extras", "real_extras"] {
+        assert_eq!(
+            json["provenance"]["protocol"][list],
+            serde_json::json!(["minirocket"])
+        );
+    }
+    let j1 = &json["experiments"][0]["records"];
+    assert!(j1
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|r| r["model"] == "minirocket"
+            && r["model_in_paper"] == false
+            && r["paper"].is_null()));
+
+    // Without the extra again: nothing refitted, the cached MiniRocket units are not reported.
+    let again = reproduce(opts(&out, real), &only).unwrap();
+    assert_eq!(models(&out), after, "a run without extras refitted a unit");
+    assert_eq!(records(&again), records(&plain));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(!md.contains("MiniRocket"), "{md}");
 }

@@ -19,6 +19,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use proprio_recognition::EpisodeScores;
+use proprio_zoo::ModelKind;
 
 use crate::protocol::Protocol;
 use crate::report::{ExperimentReport, Record};
@@ -240,8 +241,8 @@ impl Experiment {
     }
 }
 
-/// A record of `exp` for unit `u`: its model, features and window; `.at(x)`, `.std(s)` and
-/// `.paper(p)` add the rest.
+/// A record of `exp` for unit `u`: its model (and whether the paper has it), features and
+/// window; `.at(x)`, `.std(s)` and `.paper(p)` add the rest.
 pub(crate) fn record(exp: Experiment, dataset: &str, u: &Unit, metric: &str, value: f64) -> Record {
     Record {
         experiment: exp.id().into(),
@@ -254,7 +255,23 @@ pub(crate) fn record(exp: Experiment, dataset: &str, u: &Unit, metric: &str, val
         value,
         std: None,
         paper: None,
+        model_in_paper: u.model.in_paper(),
     }
+}
+
+/// The note under a table with extra columns: what they are and that nothing compares them.
+pub(crate) fn extras_note(extras: &[ModelKind], flag: &str) -> String {
+    let names: Vec<&str> = extras.iter().map(|m| m.label()).collect();
+    let (them, columns) = if extras.len() == 1 {
+        ("it", "its cells are")
+    } else {
+        ("them", "their cells are")
+    };
+    format!(
+        "{} ({}) ran on the same windows as the paper's models, in the last columns; the paper has no figure for {them}, so {columns} ours alone and no difference is computed (`{flag} none` leaves {them} out).",
+        names.join(" and "),
+        crate::report::NOT_IN_PAPER
+    )
 }
 
 /// Success of predicting class `k` of `classes`: the episode's own label.
@@ -335,8 +352,20 @@ mod tests {
             ("table2", "tcn", 75, "vote25")
         );
         assert_eq!(
-            (r.x, r.value, r.std, r.paper),
-            (Some(3.0), 0.5, Some(0.1), Some(0.9))
+            (r.x, r.value, r.std, r.paper, r.model_in_paper),
+            (Some(3.0), 0.5, Some(0.1), Some(0.9), true)
         );
+        // An extra's record never carries a paper figure, even one handed to it.
+        for m in proprio_zoo::ModelKind::EXTRA {
+            let x = record(
+                Experiment::Table1,
+                "sim-test",
+                &Unit { model: m, ..u },
+                "single",
+                0.5,
+            )
+            .paper(Some(0.9));
+            assert_eq!((x.paper, x.model_in_paper), (None, false), "{m}");
+        }
     }
 }

@@ -1,5 +1,6 @@
 //! Experiment 10: Table I and the vote on the real OpenHand recordings, cross-validated by
-//! plan, with balanced class weights.
+//! plan, with balanced class weights: the paper's models, then the extras
+//! ([`Protocol::real_extras`]) as columns marked "not in the paper".
 
 use std::path::Path;
 
@@ -8,14 +9,14 @@ use proprio_zoo::ModelKind;
 
 use super::{by_class, record, Experiment, VOTE_T, VOTE_W};
 use crate::protocol::Protocol;
-use crate::report::{ExperimentReport, Table};
+use crate::report::{model_header, ExperimentReport, Table};
 use crate::run::{Features, Runner, Split, Unit, UnitScores};
 use crate::score::{self, mean_std};
 
 pub fn units(p: &Protocol) -> Vec<Unit> {
     let mut u = Vec::new();
     for fold in 0..p.real_folds {
-        for &m in &p.real_models {
+        for m in p.real_columns() {
             let real = |f, w| Unit {
                 split: Split::Real { fold },
                 ..Unit::sim(m, f, w)
@@ -60,8 +61,9 @@ pub fn summarize(
     let vote_bal = |s: &UnitScores| {
         score::vote_balanced(&s.test, s.classes.len(), None, &by_class(&s.classes))
     };
-    let mut header = vec!["Feature combination (n)"];
-    header.extend(p.real_models.iter().map(|m| m.label()));
+    let columns = p.real_columns();
+    let mut header = vec!["Feature combination (n)".to_string()];
+    header.extend(columns.iter().map(|&m| model_header(m)));
     let mut t = Table::new(
         format!(
             "Table I, real hand (OpenHand, six objects, {} folds by plan, w = 100): single inference / vote over the episode / vote balanced (%, mean over folds)",
@@ -71,7 +73,7 @@ pub fn summarize(
     );
     for f in Features::TABLE1 {
         let mut row = vec![f.label().to_string()];
-        for &m in &p.real_models {
+        for &m in &columns {
             let (a, _) = mean_over_folds(m, f, 100, &single)?;
             let (b, _) = mean_over_folds(m, f, 100, &vote_all)?;
             let (c, c_sd) = mean_over_folds(m, f, 100, &vote_bal)?;
@@ -95,8 +97,8 @@ pub fn summarize(
     let mut t2 = Table::new(
         "Single inference and majority vote on the real hand (torques and angles; %, mean over folds; balanced in brackets)",
         &{
-            let mut h = vec!["", "w"];
-            h.extend(p.real_models.iter().map(|m| m.label()));
+            let mut h = vec![String::new(), "w".to_string()];
+            h.extend(columns.iter().map(|&m| model_header(m)));
             h
         },
     );
@@ -108,7 +110,7 @@ pub fn summarize(
     ];
     for (name, w, vote) in settings {
         let mut row = vec![name.to_string(), format!("w = {w}")];
-        for &m in &p.real_models {
+        for &m in &columns {
             let (v, b) = match vote {
                 None => (
                     mean_over_folds(m, Features::TorquesAngles, w, &single)?.0,
@@ -155,5 +157,9 @@ pub fn summarize(
         "The real recordings are not the paper's data: six other objects, episodes of varying length with plans 1–7, and one class (cyl30) half of all episodes, so the balanced score is the fairer one. Models are trained with balanced class weights on windows at stride {}, each fold holding out whole plans; the paper's numbers are not comparable cell by cell.",
         p.real_stride
     ));
+    if !p.real_extras.is_empty() {
+        rep.notes
+            .push(super::extras_note(&p.real_extras, "--real-extras"));
+    }
     Ok(())
 }
