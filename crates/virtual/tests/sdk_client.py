@@ -22,6 +22,15 @@ except ImportError as e:  # the Rust test skips on exit code 3
     print(f"dynamixel_sdk is not importable: {e}", file=sys.stderr)
     sys.exit(3)
 
+# The SDK waits 2 × LATENCY_TIMER + 2 ms (16 ms: the FTDI default of a U2D2) plus the bytes'
+# time for a status packet. The virtual hand answers from a thread of a process that a loaded
+# 2-core machine may not schedule for longer than that: "There is no status packet!" in 1 of
+# 10 runs beside a second build (scripts/stress_hand_tests.sh, 2026-12-16). What this test checks is the
+# protocol, not the latency, so it allows 100 ms (as a user would on a USB hub that buffers).
+import dynamixel_sdk.port_handler  # noqa: E402
+
+dynamixel_sdk.port_handler.LATENCY_TIMER = 100
+
 # Control table of the XM430 (Protocol 2.0), from the e-manual.
 MODEL_NUMBER = 0
 OPERATING_MODE = 11
