@@ -71,9 +71,12 @@ fn the_dynamixel_sdk_drives_the_virtual_hand() {
         }
     }
     // Both fingers start at the hand's open pose (not the 2048 centre: the spools are wound
-    // back to open), and the sync write moved each 200 counts from there.
+    // back to open), and the sync write moved each 200 counts from there. The hand runs in
+    // real time here, and the two reads are a few ms apart: on a loaded machine the spools may
+    // still be settling from the spawn (2026 and 2023 once in 10 runs beside a second build,
+    // scripts/stress_hand_tests.sh), so the two agree within 8 counts (0.7°), not exactly.
     let start: Vec<i64> = (0..2).map(|i| j["start"][i].as_i64().unwrap()).collect();
-    assert_eq!(start[0], start[1], "{j}");
+    assert!((start[0] - start[1]).abs() <= 8, "{j}");
     assert!((1024..=3072).contains(&start[0]), "{j}");
     for i in 0..2 {
         assert_eq!(j["goal"][i].as_i64().unwrap(), start[i] + 200, "{j}");
