@@ -1,4 +1,5 @@
-//! The fitted classifier: architecture + weights, inference on the CPU backend.
+//! The fitted classifier: architecture + weights, inference on the CPU backend (or, moved
+//! with [`NeuralClassifier::on_device`], on another).
 
 use burn::tensor::{Device, Tensor};
 use proprio_data::Windows;
@@ -59,6 +60,17 @@ impl NeuralClassifier {
 
     pub fn network(&self) -> Network {
         self.arch.network
+    }
+
+    /// The same classifier with its inference copy of the network on `device` (the weights,
+    /// kept on the host, are unchanged, and so are `to_bytes`); `Device::Cpu` is where
+    /// fitting and decoding put it. Inference then runs through the same code on that
+    /// device: with the `vulkan` feature, `on_device(Device::Vulkan(0))` predicts on the GPU.
+    /// Fails as training there would (feature off, no such device).
+    pub fn on_device(self, device: crate::Device) -> Result<Self, ModelError> {
+        let dev = device.burn()?;
+        let net = AnyNet::load(&self.arch, &self.weights, &dev).map_err(ModelError::Corrupt)?;
+        Ok(NeuralClassifier { net, dev, ..self })
     }
 
     /// Per-epoch figures of the fit (empty for a model loaded from bytes).

@@ -54,44 +54,69 @@ impl FromStr for Network {
     }
 }
 
-/// Where training runs. Inference of a fitted model always runs on the CPU backend.
+/// Where training runs. Inference of a fitted model runs on the CPU backend unless moved with
+/// [`crate::NeuralClassifier::on_device`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Device {
     /// burn's `flex` CPU backend.
     #[default]
     Cpu,
-    /// CUDA device N (needs the `cuda` cargo feature).
-    Cuda(usize),
+    /// Vulkan device N (needs the `vulkan` cargo feature): the N-th Vulkan adapter, discrete
+    /// GPUs first, then integrated, virtual and CPU (software: Mesa's lavapipe) adapters.
+    Vulkan(usize),
 }
 
 impl Device {
-    /// Whether this build can train on CUDA devices.
-    pub const CUDA_AVAILABLE: bool = cfg!(feature = "cuda");
+    /// Whether this build can train on Vulkan devices.
+    pub const VULKAN_AVAILABLE: bool = cfg!(feature = "vulkan");
 
     fn check(&self) -> Result<(), ModelError> {
         match self {
             Device::Cpu => Ok(()),
-            Device::Cuda(_) if Self::CUDA_AVAILABLE => Ok(()),
-            Device::Cuda(_) => Err(no_cuda()),
+            Device::Vulkan(_) if Self::VULKAN_AVAILABLE => Ok(()),
+            Device::Vulkan(_) => Err(no_vulkan()),
         }
+    }
+
+    /// The Vulkan adapters this machine offers, in the order `vulkan:N` counts them (discrete
+    /// GPUs, integrated, virtual, CPU). Empty where no Vulkan driver (or no `libvulkan.so.1`)
+    /// is installed. Needs the `vulkan` feature.
+    #[cfg(feature = "vulkan")]
+    pub fn vulkan_devices() -> Vec<burn::tensor::Device> {
+        burn::tensor::Device::enumerate(burn::tensor::DeviceType::Vulkan).to_vec()
     }
 
     /// The burn device (autodiff not enabled).
     pub(crate) fn burn(&self) -> Result<burn::tensor::Device, ModelError> {
         match *self {
             Device::Cpu => Ok(burn::tensor::Device::flex()),
-            #[cfg(feature = "cuda")]
-            Device::Cuda(i) => Ok(burn::tensor::Device::cuda(i)),
-            #[cfg(not(feature = "cuda"))]
-            Device::Cuda(_) => Err(no_cuda()),
+            #[cfg(feature = "vulkan")]
+            Device::Vulkan(i) => {
+                let found = Self::vulkan_devices();
+                let n = found.len();
+                found.into_iter().nth(i).ok_or_else(|| {
+                    ModelError::InvalidParams(format!(
+                        "device: vulkan:{i} requested, but this machine has {n} Vulkan \
+                         device(s){}",
+                        if n == 0 {
+                            " (install a Vulkan driver: the GPU vendor's, or Mesa's lavapipe, \
+                             Debian `libvulkan1 mesa-vulkan-drivers`)"
+                        } else {
+                            ""
+                        }
+                    ))
+                })
+            }
+            #[cfg(not(feature = "vulkan"))]
+            Device::Vulkan(_) => Err(no_vulkan()),
         }
     }
 }
 
-fn no_cuda() -> ModelError {
+fn no_vulkan() -> ModelError {
     ModelError::InvalidParams(
-        "device: CUDA requested, but proprio-neural was built without its `cuda` feature \
-         (rebuild with `--features proprio-neural/cuda`)"
+        "device: Vulkan requested, but proprio-neural was built without its `vulkan` feature \
+         (rebuild with `--features vulkan`, or `--features proprio-neural/vulkan`)"
             .into(),
     )
 }
@@ -100,27 +125,34 @@ impl fmt::Display for Device {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Device::Cpu => f.write_str("cpu"),
-            Device::Cuda(i) => write!(f, "cuda:{i}"),
+            Device::Vulkan(i) => write!(f, "vulkan:{i}"),
         }
     }
 }
 
 impl FromStr for Device {
     type Err = ModelError;
-    /// `cpu`, `cuda` (device 0) or `cuda:N`; CUDA is refused when the `cuda` feature is off.
+    /// `cpu`, `vulkan` (device 0) or `vulkan:N`; Vulkan is refused when the `vulkan` feature
+    /// is off. `cuda` is refused with a pointer to `vulkan` (README, "Backends").
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let s = s.trim().to_ascii_lowercase();
         let dev = if s == "cpu" {
             Device::Cpu
-        } else if s == "cuda" {
-            Device::Cuda(0)
-        } else if let Some(n) = s.strip_prefix("cuda:") {
-            Device::Cuda(n.parse().map_err(|_| {
-                ModelError::InvalidParams(format!("device: bad CUDA index in `{s}`"))
+        } else if s == "vulkan" {
+            Device::Vulkan(0)
+        } else if let Some(n) = s.strip_prefix("vulkan:") {
+            Device::Vulkan(n.parse().map_err(|_| {
+                ModelError::InvalidParams(format!("device: bad Vulkan index in `{s}`"))
             })?)
+        } else if s == "cuda" || s.starts_with("cuda:") {
+            return Err(ModelError::InvalidParams(format!(
+                "device: `{s}`: the CUDA backend was dropped (burn's cuda feature downloads \
+                 LLVM at build time); use `vulkan` (NVIDIA's driver ships Vulkan), built \
+                 with the `vulkan` feature"
+            )));
         } else {
             return Err(ModelError::InvalidParams(format!(
-                "device: unknown device `{s}` (expected cpu, cuda or cuda:N)"
+                "device: unknown device `{s}` (expected cpu, vulkan or vulkan:N)"
             )));
         };
         dev.check()?;

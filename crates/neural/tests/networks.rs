@@ -341,13 +341,18 @@ fn bad_parameters_are_named() {
     assert_eq!(Network::from_str("TCN").unwrap(), Network::Tcn);
     assert_eq!(Device::from_str("cpu").unwrap(), Device::Cpu);
     assert!(Device::from_str("gpu").is_err());
-    if Device::CUDA_AVAILABLE {
-        assert_eq!(Device::from_str("cuda:1").unwrap(), Device::Cuda(1));
-        assert_eq!(Device::from_str("cuda").unwrap(), Device::Cuda(0));
+    assert_eq!(Device::Vulkan(2).to_string(), "vulkan:2");
+    assert!(Device::from_str("vulkan:x").is_err());
+    // CUDA was dropped (README, "Backends"): refused, pointing to Vulkan.
+    let e = Device::from_str("cuda:0").unwrap_err().to_string();
+    assert!(e.contains("CUDA") && e.contains("vulkan"), "{e}");
+    if Device::VULKAN_AVAILABLE {
+        assert_eq!(Device::from_str("vulkan:1").unwrap(), Device::Vulkan(1));
+        assert_eq!(Device::from_str(" Vulkan ").unwrap(), Device::Vulkan(0));
     } else {
-        let e = Device::from_str("cuda").unwrap_err().to_string();
-        assert!(e.contains("cuda") && e.contains("feature"), "{e}");
-        named(t().device(Device::Cuda(0)), "device");
+        let e = Device::from_str("vulkan").unwrap_err().to_string();
+        assert!(e.contains("`vulkan` feature"), "{e}");
+        named(t().device(Device::Vulkan(0)), "device");
     }
 }
 
