@@ -11,33 +11,8 @@ use proprio_neural::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const W: usize = 24;
-const C: usize = 2;
-const M: usize = 3;
-
-/// Class k: a sinusoid of k+1 periods per window on channel 0 (random phase and amplitude),
-/// its quadrature on channel 1, plus noise. One episode per window.
-fn task(n_per_class: usize, seed: u64) -> Windows {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut out = Windows::new(W, C);
-    let mut ep = 0;
-    for _ in 0..n_per_class {
-        for k in 0..M {
-            let phase = rng.random::<f32>() * std::f32::consts::TAU;
-            let amp = 0.7 + 0.6 * rng.random::<f32>();
-            let f = (k + 1) as f32 * std::f32::consts::TAU / W as f32;
-            let mut v = Vec::with_capacity(W * C);
-            for t in 0..W {
-                let a = f * t as f32 + phase;
-                v.push(amp * a.sin() + 0.15 * (rng.random::<f32>() - 0.5));
-                v.push(amp * a.cos() + 0.15 * (rng.random::<f32>() - 0.5));
-            }
-            out.push(&v, k, ep, 0);
-            ep += 1;
-        }
-    }
-    out
-}
+mod common;
+use common::{task, C, M, W};
 
 fn small(network: Network) -> NeuralParams {
     let p = NeuralParams::new(network).progress(false).batch_size(16);

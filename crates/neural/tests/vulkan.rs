@@ -9,12 +9,9 @@
 use proprio_data::Windows;
 use proprio_models::{Classifier, TrainingSet};
 use proprio_neural::{Device, Network, NeuralClassifier, NeuralParams};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
-const W: usize = 24;
-const C: usize = 2;
-const M: usize = 3;
+mod common;
+use common::{task, M};
 /// Largest difference allowed between a probability on Vulkan and on flex, same weights.
 /// Both compute in f32 (softmax in f64 from the f32 logits), with other summation orders.
 const TOL: f64 = 1e-4;
@@ -32,30 +29,6 @@ fn vulkan_present() -> bool {
     }
     eprintln!("note: {hint}; skipping this Vulkan test (set CI to make this a failure)");
     false
-}
-
-/// Class k: a sinusoid of k+1 periods per window on channel 0, its quadrature on channel 1,
-/// random phase and amplitude, plus noise (the task of tests/networks.rs).
-fn task(n_per_class: usize, seed: u64) -> Windows {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut out = Windows::new(W, C);
-    let mut ep = 0;
-    for _ in 0..n_per_class {
-        for k in 0..M {
-            let phase = rng.random::<f32>() * std::f32::consts::TAU;
-            let amp = 0.7 + 0.6 * rng.random::<f32>();
-            let f = (k + 1) as f32 * std::f32::consts::TAU / W as f32;
-            let mut v = Vec::with_capacity(W * C);
-            for t in 0..W {
-                let a = f * t as f32 + phase;
-                v.push(amp * a.sin() + 0.15 * (rng.random::<f32>() - 0.5));
-                v.push(amp * a.cos() + 0.15 * (rng.random::<f32>() - 0.5));
-            }
-            out.push(&v, k, ep, 0);
-            ep += 1;
-        }
-    }
-    out
 }
 
 fn small(network: Network, epochs: usize) -> NeuralParams {
