@@ -82,7 +82,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     };
     let (base, measured) = measure(&base, &fit, &cols, args.steps)?;
     eprintln!(
-        "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {:.2} counts, position noise σ {:.2} counts, servo lag {:.4} rad/N·m (Position P Gain {:.0})",
+        "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {:.2} counts, position noise σ {:.2} counts, servo lag {:.4} rad/N·m (Position P Gain {:.0}), travel {}",
         fit.len(),
         fit_plans.join(","),
         check.len(),
@@ -90,7 +90,11 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         measured.current_noise_counts,
         measured.position_noise_counts,
         measured.lag_per_torque,
-        measured.position_p_gain
+        measured.position_p_gain,
+        measured.normalized_travel.map_or_else(
+            || format!("{} turn per unit (the configuration's: the positions are not quantised)", base.actuator.normalized_travel),
+            |t| format!("{t} turn per unit (from the positions' quantum)")
+        )
     );
     let before = evaluate(&base, &check, &cols, &objects, &replay_opts)?;
     let cache = {

@@ -243,6 +243,61 @@ pub fn sensor_noise(
     Ok((sigma(loads, 1.0), sigma(angles, counts_per_normalized)))
 }
 
+/// The turns per normalised position unit that the recorder used, from the quantum of its
+/// position readings: one Present Position count is `1 / (counts_per_turn · travel)` of a unit,
+/// so every step of a recorded position is a whole number of quanta. The recorder's travel is
+/// not in the files (the OpenHand node's Model O class has 0.7 turn, its T42 classes
+/// 0.75-0.95), and it sets the scale of every position and lag. `None` where the readings are
+/// not quantised (filtered or simulated data) or too few of them move.
+pub fn normalized_travel_from_quantum(
+    real: &Dataset,
+    cols: &ReplayColumns,
+    counts_per_turn: u32,
+    steps: usize,
+) -> Result<Option<f64>, SimError> {
+    let ix = cols.indices(real, "recording", SimError::Calibration)?;
+    let mut d: Vec<f64> = Vec::new();
+    for e in &real.episodes {
+        for &c in &ix.angles {
+            let x: Vec<f64> = e.channel(c).take(steps + 1).collect();
+            d.extend(
+                x.windows(2)
+                    .map(|w| (w[1] - w[0]).abs())
+                    .filter(|v| v.is_finite() && *v > 1e-12),
+            );
+        }
+    }
+    if d.len() < 100 {
+        return Ok(None);
+    }
+    d.sort_by(f64::total_cmp);
+    // A first guess well inside the smallest steps (a stray rounding step below one quantum
+    // cannot set it), refined over every step that is a whole number of quanta (CSV files keep
+    // about six digits, so each step carries its own rounding).
+    let q0 = d[d.len() / 100];
+    let (mut sum_d, mut sum_k, mut on, mut near) = (0.0, 0.0, 0usize, 0usize);
+    for &v in &d {
+        let r = v / q0;
+        if r > 16.5 {
+            continue;
+        }
+        near += 1;
+        let k = r.round();
+        if k >= 1.0 && (r - k).abs() < 0.15 {
+            sum_d += v;
+            sum_k += k;
+            on += 1;
+        }
+    }
+    if near < 100 || (on as f64) < 0.95 * near as f64 {
+        return Ok(None);
+    }
+    // to a thousandth of a turn: the node's travels are given to a hundredth, and the six digits
+    // of a CSV file leave the estimate about 2·10⁻⁴ off
+    let travel = sum_k / sum_d / counts_per_turn as f64;
+    Ok(Some((travel * 1000.0).round() / 1000.0))
+}
+
 /// The servo's lag per unit of load in the recordings, rad per N·m: the least-squares slope of
 /// `target(t − 1) − position(t)` (the goal in force when state t is read) on |load(t)|, over
 /// the states from the third on (the first two hold the close's load).
@@ -299,21 +354,29 @@ pub struct Measured {
     pub lag_per_torque: f64,
     /// The Position P Gain that gives the simulated servo that lag ([`servo_p_gain`]).
     pub position_p_gain: f64,
+    /// Turns per normalised position unit, from the positions' quantum
+    /// ([`normalized_travel_from_quantum`]); `None`: not quantised, the configuration's kept.
+    pub normalized_travel: Option<f64>,
 }
 
-/// Measures on the first `steps` states of `real`'s episodes what needs no fit (sensor noise,
-/// then the servo's lag and its P gain), and returns `base` with it set, the starting point of
-/// [`calibrate`].
+/// Measures on the first `steps` states of `real`'s episodes what needs no fit (the travel of
+/// a position unit, the sensor noise, then the servo's lag and its P gain), and returns `base`
+/// with it set, the starting point of [`calibrate`].
 pub fn measure(
     base: &SimConfig,
     real: &Dataset,
     cols: &ReplayColumns,
     steps: usize,
 ) -> Result<(SimConfig, Measured), SimError> {
-    let regs = crate::actuator::Registers::from_config(&base.actuator);
+    let mut cfg = base.clone();
+    // the travel first: the position noise in counts and the lag in rad are read through it
+    let travel = normalized_travel_from_quantum(real, cols, base.actuator.counts_per_turn, steps)?;
+    if let Some(t) = travel {
+        cfg.actuator.normalized_travel = t;
+    }
+    let regs = crate::actuator::Registers::from_config(&cfg.actuator);
     let counts_per_normalized = regs.normalized_travel * regs.counts_per_turn as f64;
     let (current_noise, position_noise) = sensor_noise(real, cols, counts_per_normalized, steps)?;
-    let mut cfg = base.clone();
     cfg.sensor.current_noise_counts = current_noise;
     cfg.sensor.position_noise_counts = position_noise;
     let lag = servo_lag_per_torque(real, cols, &cfg, steps)?;
@@ -323,6 +386,7 @@ pub fn measure(
         position_noise_counts: position_noise,
         lag_per_torque: lag,
         position_p_gain: cfg.actuator.position_p_gain,
+        normalized_travel: travel,
     };
     Ok((cfg, measured))
 }
@@ -403,7 +467,14 @@ impl Calibration {
                     "actuator.position_p_gain",
                     format!("{:.1}", measured.position_p_gain),
                 ),
-            ],
+            ]
+            .into_iter()
+            .chain(
+                measured
+                    .normalized_travel
+                    .map(|t| ("actuator.normalized_travel", format!("{t:.6}"))),
+            )
+            .collect::<Vec<_>>(),
         );
         SimConfig::from_toml_overrides(&body)?;
         Ok(body)
@@ -790,6 +861,7 @@ mod tests {
             position_noise_counts: 0.5,
             lag_per_torque: 0.03,
             position_p_gain: 812.0,
+            normalized_travel: Some(0.75),
         };
         let text = cal.overrides(&measured).unwrap();
         let over = SimConfig::from_toml_overrides(&text).unwrap();
@@ -797,6 +869,15 @@ mod tests {
         assert_eq!(over.sensor.current_noise_counts, 1.25);
         assert_eq!(over.sensor.position_noise_counts, 0.5);
         assert_eq!(over.actuator.position_p_gain, 812.0);
+        assert_eq!(over.actuator.normalized_travel, 0.75);
+        // a travel that was not measured is not written: the configuration's stays
+        let kept = cal
+            .overrides(&Measured {
+                normalized_travel: None,
+                ..measured
+            })
+            .unwrap();
+        assert!(!kept.contains("normalized_travel"), "{kept}");
         for (p, v) in PARAMETERS.iter().zip(&fitted) {
             assert!((get(&over, p.key).unwrap() - v).abs() <= 1e-6 * v.abs());
         }

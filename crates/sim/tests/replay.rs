@@ -421,3 +421,53 @@ fn the_servo_gain_is_identified_from_the_lag_per_load() {
         (m.current_noise_counts, m.position_noise_counts)
     );
 }
+
+#[test]
+fn the_travel_of_a_position_unit_is_read_from_the_positions_quantum() {
+    use proprio_sim::calibrate::normalized_travel_from_quantum;
+    let cols = ReplayColumns {
+        tips: None,
+        actions: vec![],
+        ..ReplayColumns::openhand()
+    };
+    let n = cols.channels().len();
+    // positions that walk by 0-3 counts per step, a count being 1/(4096 · travel) of a unit,
+    // written with six digits as the recordings' CSV has them
+    let walk = |travel: f64, quantised: bool| {
+        let mut values = Vec::new();
+        let mut c = [1000i64, 1100];
+        for t in 0..200 {
+            let mut row = vec![0.0; n];
+            for (i, ci) in c.iter_mut().enumerate() {
+                *ci += ((t * 7 + i * 3) % 4) as i64;
+                let x = *ci as f64 / (4096.0 * travel);
+                let x = if quantised {
+                    (x * 1e6).round() / 1e6
+                } else {
+                    x + 1e-4 * ((t * 13 + i) % 11) as f64
+                };
+                row[cols
+                    .channels()
+                    .iter()
+                    .position(|ch| ch.name == cols.angles[i])
+                    .unwrap()] = x;
+            }
+            values.extend(row);
+        }
+        Dataset::new(cols.channels(), vec![Episode::new("e", "cyl30", n, values)]).unwrap()
+    };
+    for travel in [0.7, 0.75, 0.9] {
+        let got = normalized_travel_from_quantum(&walk(travel, true), &cols, 4096, 200).unwrap();
+        assert_eq!(got, Some(travel), "travel {travel}");
+    }
+    assert_eq!(
+        normalized_travel_from_quantum(&walk(0.75, false), &cols, 4096, 200).unwrap(),
+        None
+    );
+    // the shared recordings were made with 3,072 counts per unit: 0.75 turn (not the 0.7 of
+    // the OpenHand node's Model O class, the default)
+    let real = recording();
+    let got = normalized_travel_from_quantum(real, &ReplayColumns::openhand(), 4096, 100).unwrap();
+    assert_eq!(got, Some(0.75));
+    assert_ne!(SimConfig::default().actuator.normalized_travel, 0.75);
+}
