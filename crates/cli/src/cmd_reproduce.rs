@@ -4,7 +4,9 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use proprio_experiments::{reproduce, DemoOptions, Experiment, Options, Protocol};
+use proprio_experiments::{
+    reproduce, reproduce_shard, DemoOptions, Experiment, Missing, Options, Protocol, Shard,
+};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReproduceArgs {
@@ -60,6 +62,15 @@ pub struct ReproduceArgs {
     /// calibrate` such as crates/sim/config/fitted-openhand.toml (default: the defaults)
     #[arg(long, value_name = "FILE")]
     pub sim_config: Option<PathBuf>,
+    /// Compute only shard I of N of the units (balanced by expected cost) into DIR's cache and
+    /// write no report: one task of a job array (scripts/slurm). Every shard and the report
+    /// need the same other flags
+    #[arg(long, value_name = "I/N", value_parser = Shard::parse)]
+    pub shard: Option<Shard>,
+    /// Units not in the cache: compute them here, or fail naming each (the report after a
+    /// sharded run)
+    #[arg(long, value_name = "compute|fail", default_value = "compute", value_parser = Missing::parse, conflicts_with = "shard")]
+    pub missing: Missing,
 }
 
 fn parse_only(s: &str) -> Result<Vec<Experiment>, String> {
@@ -135,7 +146,24 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         openhand,
         sim,
         progress: std::io::stderr().is_terminal(),
+        missing: args.missing,
     };
+    if let Some(shard) = args.shard {
+        let s = reproduce_shard(opts, &only, shard)?;
+        println!(
+            "shard {}: {} of {} units ({} computed, {} cached; expected {:.0} of {:.0} s on 2 cores) in {} ({:.0} s)",
+            s.shard,
+            s.units,
+            s.total_units,
+            s.computed,
+            s.units - s.computed,
+            s.expected_s,
+            s.expected_total_s,
+            s.cache.display(),
+            s.wall_s
+        );
+        return Ok(());
+    }
     let summary = reproduce(opts, &only)?;
     println!(
         "wrote {} ({} experiments, {:.0} s)",

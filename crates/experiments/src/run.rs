@@ -1,6 +1,12 @@
 //! The run: datasets (simulated once, cached), units of work (one fit and its scores),
 //! the cache under `DIR/cache/<protocol hash>/` that lets an interrupted run resume, and the
 //! progress view.
+//!
+//! Every file of the cache is written to a temporary file beside it and renamed into place
+//! (`write_parquet`, `Bundle::save`, [`write_json`]), so that the shards of a run on a shared
+//! file system ([`crate::reproduce_shard`]) never read a half-written one. The datasets depend
+//! on the protocol and the seed alone: shards that simulate one at the same time write the
+//! same data, and whichever rename comes last leaves a complete file.
 
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
@@ -166,6 +172,44 @@ pub struct Options {
     pub sim: proprio_sim::SimConfig,
     /// Draw a progress bar (on a terminal).
     pub progress: bool,
+    /// What the report does with units not in the cache.
+    pub missing: Missing,
+}
+
+/// What the report does with a unit that is not in the cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Missing {
+    /// Compute it here: an interrupted run resumes.
+    #[default]
+    Compute,
+    /// Compute nothing and fail, naming every missing unit: the report of a sharded run
+    /// ([`crate::reproduce_shard`]), which must find all of its shards' units.
+    Fail,
+}
+
+impl Missing {
+    pub const ALL: [Missing; 2] = [Missing::Compute, Missing::Fail];
+
+    /// The name `--missing` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Missing::Compute => "compute",
+            Missing::Fail => "fail",
+        }
+    }
+
+    /// Parses `--missing`.
+    pub fn parse(s: &str) -> Result<Missing, String> {
+        Missing::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| {
+                format!(
+                    "`{s}`: expected {}",
+                    Missing::ALL.map(|m| m.name()).join(" or ")
+                )
+            })
+    }
 }
 
 /// The three simulated datasets and the real one.
@@ -440,14 +484,21 @@ impl Runner {
     pub fn run_units(&self, experiment: &str, units: &[Unit]) -> Result<()> {
         self.bar.set_prefix(experiment.to_string());
         for u in units {
-            if !self.is_done(u) {
-                self.bar.set_message(u.key());
-                self.run_unit(u)
-                    .with_context(|| format!("{experiment}: {}", u.key()))?;
-            }
+            self.ensure(u)
+                .with_context(|| format!("{experiment}: {}", u.key()))?;
             self.bar.inc(1);
         }
         Ok(())
+    }
+
+    /// Runs a unit unless it is cached; whether it ran.
+    pub fn ensure(&self, u: &Unit) -> Result<bool> {
+        if self.is_done(u) {
+            return Ok(false);
+        }
+        self.bar.set_message(u.key());
+        self.run_unit(u)?;
+        Ok(true)
     }
 
     /// The cached scores of a unit (it must have run).
@@ -559,7 +610,7 @@ pub fn fraction_part(ds: &Dataset, fraction: f64, part: usize, parts: usize) -> 
         if n == 0 {
             continue;
         }
-        let take = ((fraction * n as f64).round() as usize).clamp(1, n);
+        let take = fraction_take(fraction, n);
         let start = if take == n {
             0
         } else {
@@ -569,6 +620,11 @@ pub fn fraction_part(ds: &Dataset, fraction: f64, part: usize, parts: usize) -> 
     }
     out.sort_unstable();
     out
+}
+
+/// Episodes of an object of `n` that [`fraction_part`] takes for `fraction` (at least one).
+pub(crate) fn fraction_take(fraction: f64, n: usize) -> usize {
+    ((fraction * n as f64).round() as usize).clamp(1, n.max(1))
 }
 
 /// Training and test episode indices of fold `fold` of the real recordings, by plan.

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use proprio_data::io::write_parquet;
-use proprio_experiments::{reproduce, Experiment, ModelKind, Options, Protocol};
+use proprio_experiments::{reproduce, Experiment, Missing, ModelKind, Options, Protocol};
 
 fn tiny() -> Protocol {
     let mut p = Protocol::quick();
@@ -69,6 +69,7 @@ fn opts(out: &Path, openhand: Option<std::path::PathBuf>) -> Options {
         openhand,
         sim: proprio_sim::SimConfig::default(),
         progress: false,
+        missing: Missing::Compute,
     }
 }
 
@@ -426,4 +427,81 @@ fn extras_are_columns_marked_not_in_the_paper_and_share_the_cache() {
     assert_eq!(records(&again), records(&plain));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(!md.contains("MiniRocket"), "{md}");
+}
+
+/// A sharded run: three shards at once (threads here, jobs on a cluster) on one folder take
+/// every unit once between them (so the first ones simulate the datasets side by side); a
+/// report with `Missing::Fail` refuses while a shard is missing, naming each of its units and
+/// computing none, then writes the same numbers as a single run once it has run.
+#[test]
+fn shards_take_every_unit_once_and_the_report_gives_the_single_runs_numbers() {
+    use proprio_experiments::{reproduce_shard, Shard};
+    let dir = tempfile::tempdir().unwrap();
+    let only = [
+        Experiment::Table1,
+        Experiment::Fraction,
+        Experiment::Window,
+        Experiment::Table2,
+    ];
+    let out = dir.path().join("sharded");
+    let all = proprio_experiments::units(&only, &tiny(), false);
+    let shard = |i| Shard::new(i, 3).unwrap();
+    let o = &out;
+    let summaries: Vec<_> = std::thread::scope(|s| {
+        let jobs: Vec<_> = [1, 3]
+            .map(|i| s.spawn(move || reproduce_shard(opts(o, None), &only, shard(i)).unwrap()))
+            .into_iter()
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    });
+    for s in &summaries {
+        assert_eq!((s.computed, s.total_units), (s.units, all.len()), "{s:?}");
+        assert!(s.units > 0 && s.expected_s > 0.0, "{s:?}");
+    }
+    assert!(!out.join("report.md").exists(), "a shard wrote a report");
+
+    // Shard 2 has not run: the report names its units, every one, and fits none of them.
+    let fail = Options {
+        missing: Missing::Fail,
+        ..opts(&out, None)
+    };
+    let e = format!("{:#}", reproduce(fail.clone(), &only).unwrap_err());
+    let second = shard(2).share(&tiny(), &all);
+    assert!(
+        e.contains(&format!("{} of the {} units", second.len(), all.len())),
+        "{e}"
+    );
+    for u in &second {
+        assert!(
+            e.contains(&format!("missing: {}", u.key())),
+            "{}: {e}",
+            u.key()
+        );
+    }
+    assert_eq!(e.matches("missing: ").count(), second.len(), "{e}");
+    assert!(!out.join("report.md").exists());
+
+    let s2 = reproduce_shard(opts(&out, None), &only, shard(2)).unwrap();
+    assert_eq!(s2.computed, second.len());
+    assert_eq!(
+        summaries.iter().map(|s| s.units).sum::<usize>() + s2.units,
+        all.len()
+    );
+    // Run again, a shard finds its units cached.
+    let again = reproduce_shard(opts(&out, None), &only, shard(2)).unwrap();
+    assert_eq!((again.computed, again.units), (0, second.len()));
+
+    let sharded = reproduce(fail, &only).unwrap();
+    let single = reproduce(opts(&dir.path().join("single"), None), &only).unwrap();
+    let records = |s: &proprio_experiments::Summary| -> Vec<String> {
+        s.experiments
+            .iter()
+            .flat_map(|e| e.records.iter().map(|r| format!("{r:?}")))
+            .collect()
+    };
+    assert_eq!(records(&sharded), records(&single));
+    assert_eq!(
+        std::fs::read(out.join("results.csv")).unwrap(),
+        std::fs::read(dir.path().join("single/results.csv")).unwrap()
+    );
 }
