@@ -47,6 +47,14 @@ pub struct CalibrateArgs {
     /// CMA-ES population (default: 4 + 3 ln of the number of parameters)
     #[arg(long, value_name = "N")]
     pub population: Option<usize>,
+    /// Weight of the object's pose channels (x, y, yaw) in the loss against the actuator
+    /// channels (lag, load), which are what the models see (1: all alike)
+    #[arg(long, default_value_t = 1.0, value_name = "W", value_parser = pose_weight)]
+    pub pose_weight: f64,
+    /// Weight of the systematic error (per object and channel, the replays' mean error over
+    /// the object's episodes) in the loss; 0 gives the per-episode loss of fits 1-13
+    #[arg(long, default_value_t = proprio_sim::calibrate::SYSTEMATIC_WEIGHT, value_name = "W", value_parser = pose_weight)]
+    pub systematic_weight: f64,
     /// Steps replayed from each episode's start
     #[arg(long, default_value_t = 100, value_name = "N")]
     pub steps: usize,
@@ -105,6 +113,8 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     let opts = CalibrationOptions {
         generations: args.generations,
         population: args.population,
+        pose_weight: args.pose_weight,
+        systematic_weight: args.systematic_weight,
         seed: args.seed,
         replay: replay_opts.clone(),
         cache: Some(cache.clone()),
@@ -135,7 +145,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
          # command: {}\n\
          # data: {} ({} fit episodes of plans {}, {} per object; check: {} episodes of plans {})\n\
          # CMA-ES: {} generations, {} evaluations ({} from the cache), seed {}\n\
-         # loss on the fit episodes (mean capped NRMSE + drops): {:.4} -> {:.4}\n\
+         # loss on the fit episodes (mean capped NRMSE + drops; pose channels weighted {}, systematic error {}): {:.4} -> {:.4}\n\
          # camera_mirror_x: loss {:.4} unmirrored, {:.4} mirrored -> {}\n\
          # check plans, median NRMSE before: {}\n\
          # check plans, median NRMSE after:  {}\n\
@@ -151,6 +161,8 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         cal.evaluations,
         cal.cached,
         args.seed,
+        args.pose_weight,
+        args.systematic_weight,
         cal.loss_initial,
         cal.loss_fitted,
         cal.mirror_losses[0],
@@ -178,4 +190,13 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+fn pose_weight(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(w) if w.is_finite() && w >= 0.0 => Ok(w),
+        _ => Err(format!(
+            "`{s}`: expected a weight ≥ 0 (1: every channel alike)"
+        )),
+    }
 }

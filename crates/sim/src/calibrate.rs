@@ -6,7 +6,10 @@
 //! compared channels, each capped at [`NRMSE_CAP`] (so that one spinning replay cannot dominate),
 //! plus half the mean relative error of the channels' ranges over the episode (so that a replay
 //! that does not move cannot win), plus half the first-state object position error in units of
-//! 5 mm, plus one for each replay that drops where its recording did not. CMA-ES searches a box in
+//! 5 mm, plus one for each replay that drops where its recording did not; and once, the
+//! systematic error (per object and actuator channel, the replays' mean error averaged over the
+//! object's episodes: an offset that every replay shares, which a per-episode NRMSE counts like
+//! noise but a classifier trained on replays carries into every real episode). CMA-ES searches a box in
 //! which each parameter runs over `[lo, hi]` (logarithmically for scale parameters), started at
 //! the current configuration. Every evaluated point is appended to a cache file, so a
 //! calibration that is stopped and run again with the same seed reproduces the same points,
@@ -37,6 +40,11 @@ pub const START_WEIGHT: f64 = 0.5;
 /// range_real (capped at [`NRMSE_CAP`]), enters with this weight: a replay that does not move
 /// scores NRMSE ≈ 1 without it, which would beat a replay that moves, a little wrongly.
 pub const RANGE_WEIGHT: f64 = 0.5;
+/// The systematic error ([`systematic_error`]) enters once, with this weight by default
+/// (`CalibrationOptions::systematic_weight`): a per-episode NRMSE counts an offset shared by
+/// every replay of an object like noise, but a classifier trained on the replays carries that
+/// offset into every real episode (CALIBRATION.md, "Fidelity and transfer").
+pub const SYSTEMATIC_WEIGHT: f64 = 1.0;
 
 /// One fitted parameter: its key in the configuration (`section.name`) and its range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -55,6 +63,9 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
 /// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
 /// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
 /// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
+/// The fidelity channels of the object's pose (see [`loss_weighted`]).
+pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
+
 pub const PARAMETERS: [Parameter; 16] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
@@ -157,16 +168,79 @@ pub fn overrides_toml(params: &[Parameter], values: &[f64], extra: &[(&str, Stri
         .join("\n")
 }
 
-/// The loss of a fidelity report (see the module documentation).
+/// The loss of a fidelity report (see the module documentation), every channel weighted alike,
+/// the systematic error at [`SYSTEMATIC_WEIGHT`].
 pub fn loss(report: &FidelityReport) -> f64 {
+    loss_weighted(report, 1.0) + SYSTEMATIC_WEIGHT * systematic_error(report)
+}
+
+/// The systematic part of a report's error, over the actuator channels (lag, load: what a
+/// classifier sees; the pose channels' offsets are not carried into any model): per object and
+/// channel, the mean over its pairs of the [`bias`](crate::fidelity::bias) (the replays' mean
+/// error in units of the real motion), its absolute value capped at [`NRMSE_CAP`], averaged
+/// over the channels and then over the objects.
+pub fn systematic_error(report: &FidelityReport) -> f64 {
+    let actuator: Vec<bool> = report
+        .channels
+        .iter()
+        .map(|c| !POSE_CHANNELS.contains(&c.as_str()))
+        .collect();
+    let mut per_object: std::collections::BTreeMap<&str, Vec<(f64, usize)>> = Default::default();
+    for p in &report.pairs {
+        let acc = per_object
+            .entry(p.object.as_str())
+            .or_insert_with(|| vec![(0.0, 0); report.channels.len()]);
+        for (a, b) in acc.iter_mut().zip(&p.bias) {
+            if let Some(b) = b {
+                a.0 += b;
+                a.1 += 1;
+            }
+        }
+    }
+    let objects: Vec<f64> = per_object
+        .values()
+        .filter_map(|acc| {
+            let v: Vec<f64> = acc
+                .iter()
+                .zip(&actuator)
+                .filter(|((_, n), a)| **a && *n > 0)
+                .map(|((total, n), _)| (total / *n as f64).abs().min(NRMSE_CAP))
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        })
+        .collect();
+    if objects.is_empty() {
+        0.0
+    } else {
+        objects.iter().sum::<f64>() / objects.len() as f64
+    }
+}
+
+/// The per-episode part of the loss, with the object's pose channels (`x`, `y`, `yaw`: truth,
+/// which no model sees) weighted by `pose_weight` against the actuator channels (lag, load:
+/// what the models see) in each episode's weighted mean NRMSE; no systematic term.
+pub fn loss_weighted(report: &FidelityReport, pose_weight: f64) -> f64 {
+    let weights: Vec<f64> = report
+        .channels
+        .iter()
+        .map(|c| {
+            if POSE_CHANNELS.contains(&c.as_str()) {
+                pose_weight
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let mut total = 0.0;
     for p in &report.pairs {
-        let v: Vec<f64> = p.nrmse.iter().flatten().map(|x| x.min(NRMSE_CAP)).collect();
-        let mean = if v.is_empty() {
-            NRMSE_CAP
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        };
+        let (mut sum, mut wsum) = (0.0, 0.0);
+        for (x, w) in p.nrmse.iter().zip(&weights) {
+            if let Some(x) = x {
+                sum += w * x.min(NRMSE_CAP);
+                wsum += w;
+            }
+        }
+        let mean = if wsum > 0.0 { sum / wsum } else { NRMSE_CAP };
         let spans: Vec<f64> = p
             .ranges
             .iter()
@@ -403,6 +477,19 @@ pub struct CalibrationOptions {
     pub replay: ReplayOptions,
     /// Evaluation cache (JSON lines); `None`: no cache, no resume.
     pub cache: Option<PathBuf>,
+    /// Weight of the object's pose channels in the loss ([`loss_weighted`]); 1: all alike.
+    pub pose_weight: f64,
+    /// Weight of the [`systematic_error`] in the loss (default [`SYSTEMATIC_WEIGHT`]; 0: the
+    /// loss of fits 1-13, per episode only).
+    pub systematic_weight: f64,
+}
+
+impl CalibrationOptions {
+    /// The loss these options minimise: [`loss_weighted`] plus the weighted
+    /// [`systematic_error`].
+    pub fn loss(&self, report: &FidelityReport) -> f64 {
+        loss_weighted(report, self.pose_weight) + self.systematic_weight * systematic_error(report)
+    }
 }
 
 impl Default for CalibrationOptions {
@@ -414,6 +501,8 @@ impl Default for CalibrationOptions {
             seed: 0,
             replay: ReplayOptions::default(),
             cache: None,
+            pose_weight: 1.0,
+            systematic_weight: SYSTEMATIC_WEIGHT,
         }
     }
 }
@@ -513,7 +602,14 @@ fn setup_fingerprint(base: &SimConfig, real: &Dataset, opts: &CalibrationOptions
             .map(|p| (p.key, p.lo, p.hi, p.log))
             .collect::<Vec<_>>(),
     ))
-    .expect("the setup serializes");
+    .expect("the setup serializes")
+        // a weighted loss is another setup; the default keeps the fingerprints of older caches
+        + &if opts.pose_weight == 1.0 {
+            String::new()
+        } else {
+            format!("pose_weight={}", opts.pose_weight)
+        }
+        + &format!("systematic_weight={}", opts.systematic_weight);
     // FNV-1a, 64 bits: stable across runs and platforms (std's hasher is not)
     let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
@@ -610,7 +706,7 @@ pub fn calibrate(
     for (k, mirror) in [false, true].into_iter().enumerate() {
         let mut c = base.clone();
         c.replay.camera_mirror_x = mirror;
-        mirror_losses[k] = loss(&evaluate(&c, real, cols, objects, &opts.replay)?);
+        mirror_losses[k] = opts.loss(&evaluate(&c, real, cols, objects, &opts.replay)?);
     }
     let mut base = base.clone();
     base.replay.camera_mirror_x = mirror_losses[1] < mirror_losses[0];
@@ -639,7 +735,7 @@ pub fn calibrate(
         let l = match with_values(base, &params, &values)
             .and_then(|cfg| evaluate(&cfg, real, cols, objects, &opts.replay))
         {
-            Ok(r) => loss(&r),
+            Ok(r) => opts.loss(&r),
             Err(e) => {
                 failure.borrow_mut().get_or_insert(e);
                 f64::INFINITY

@@ -47,6 +47,10 @@ pub struct PairScore {
     /// amplitude; 0.5 = it moves half as far). NRMSE mixes amplitude and shape; the gain
     /// separates them.
     pub gain: Vec<Option<f64>>,
+    /// Per channel of [`CHANNELS`]: the [`bias`] of the replay, its mean error in units of the
+    /// real motion. Averaged over many episodes it is the systematic part of the error, which a
+    /// classifier trained on replays carries into every real episode.
+    pub bias: Vec<Option<f64>>,
 }
 
 /// First quartile, median and third quartile of a set of values.
@@ -262,6 +266,25 @@ pub fn gain(real: &[f64], sim: &[f64]) -> Option<f64> {
     Some(cross / scale)
 }
 
+/// The mean error of a zero-referenced simulated series against the real one over their common
+/// length, in units of the real motion: mean(sim − real) / RMS(real). Its square is the part
+/// of [`nrmse`]² that an offset explains. `None` when the real one does not move.
+pub fn bias(real: &[f64], sim: &[f64]) -> Option<f64> {
+    let n = real.len().min(sim.len());
+    if n < 3 {
+        return None;
+    }
+    let (mut err, mut scale) = (0.0, 0.0);
+    for t in 0..n {
+        err += sim[t] - real[t];
+        scale += real[t].powi(2);
+    }
+    if !(err.is_finite() && scale.is_finite()) || scale <= 1e-24 {
+        return None;
+    }
+    Some(err / n as f64 / (scale / n as f64).sqrt())
+}
+
 fn range(s: &[f64]) -> f64 {
     let (lo, hi) = s
         .iter()
@@ -310,6 +333,7 @@ fn score_pair(
             .collect(),
         start_offset,
         gain: r.iter().zip(&s).map(|(r, s)| gain(r, s)).collect(),
+        bias: r.iter().zip(&s).map(|(r, s)| bias(r, s)).collect(),
     }
 }
 

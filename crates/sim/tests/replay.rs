@@ -295,6 +295,7 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
             noise: false,
         },
         cache: Some(dir.path().join("evals.jsonl")),
+        ..Default::default()
     };
     let mut generations = 0;
     let cal = calibrate(
@@ -470,4 +471,82 @@ fn the_travel_of_a_position_unit_is_read_from_the_positions_quantum() {
     let got = normalized_travel_from_quantum(real, &ReplayColumns::openhand(), 4096, 100).unwrap();
     assert_eq!(got, Some(0.75));
     assert_ne!(SimConfig::default().actuator.normalized_travel, 0.75);
+}
+
+#[test]
+fn the_pose_weight_scales_the_pose_channels_in_the_loss() {
+    use proprio_sim::calibrate::{
+        loss, loss_weighted, systematic_error, NRMSE_CAP, POSE_CHANNELS, SYSTEMATIC_WEIGHT,
+    };
+    let (real, sim, cols) = tiny_pair();
+    let r = fidelity(&real, &sim, &cols, 100).unwrap();
+    assert_eq!(
+        loss(&r),
+        loss_weighted(&r, 1.0) + SYSTEMATIC_WEIGHT * systematic_error(&r)
+    );
+    // per pair, the loss's mean NRMSE becomes the weighted mean; the other terms stay
+    let means = |w: f64| {
+        r.pairs
+            .iter()
+            .map(|p| {
+                let (mut s, mut n) = (0.0, 0.0);
+                for (c, x) in r.channels.iter().zip(&p.nrmse) {
+                    let wc = if POSE_CHANNELS.contains(&c.as_str()) {
+                        w
+                    } else {
+                        1.0
+                    };
+                    if let Some(x) = x {
+                        s += wc * x.min(NRMSE_CAP);
+                        n += wc;
+                    }
+                }
+                s / n
+            })
+            .sum::<f64>()
+            / r.pairs.len() as f64
+    };
+    for w in [0.0, 0.25, 2.0] {
+        let expect = loss_weighted(&r, 1.0) - means(1.0) + means(w);
+        assert!((loss_weighted(&r, w) - expect).abs() < 1e-12, "w {w}");
+    }
+    // the tiny pair's pose channels differ from its actuator channels, so the weight matters
+    assert_ne!(loss_weighted(&r, 0.0), loss_weighted(&r, 1.0));
+    // the systematic error, by hand: per object and actuator channel the mean bias over its
+    // pairs
+    let objects: std::collections::BTreeSet<&str> =
+        r.pairs.iter().map(|p| p.object.as_str()).collect();
+    let mut per_object = Vec::new();
+    for o in &objects {
+        let pairs: Vec<_> = r.pairs.iter().filter(|p| p.object == *o).collect();
+        let mut chans = Vec::new();
+        for c in 0..r.channels.len() {
+            if POSE_CHANNELS.contains(&r.channels[c].as_str()) {
+                continue;
+            }
+            let b: Vec<f64> = pairs.iter().filter_map(|p| p.bias[c]).collect();
+            if !b.is_empty() {
+                chans.push(
+                    (b.iter().sum::<f64>() / b.len() as f64)
+                        .abs()
+                        .min(NRMSE_CAP),
+                );
+            }
+        }
+        per_object.push(chans.iter().sum::<f64>() / chans.len() as f64);
+    }
+    let expect = per_object.iter().sum::<f64>() / per_object.len() as f64;
+    assert!((systematic_error(&r) - expect).abs() < 1e-12);
+    assert!(expect > 0.0);
+}
+
+#[test]
+fn the_bias_is_the_mean_error_over_the_real_motion() {
+    use proprio_sim::fidelity::bias;
+    // real moves 0, 1, 2, 3 (RMS √3.5), the replay is 0.5 above it everywhere
+    let real = [0.0, 1.0, 2.0, 3.0];
+    let sim = [0.5, 1.5, 2.5, 3.5];
+    assert!((bias(&real, &sim).unwrap() - 0.5 / 3.5f64.sqrt()).abs() < 1e-12);
+    assert!((bias(&real, &real).unwrap()).abs() < 1e-12);
+    assert_eq!(bias(&[0.0; 5], &[1.0; 5]), None);
 }
