@@ -11,6 +11,12 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
+use std::sync::mpsc::{channel, RecvTimeoutError};
+use std::time::Duration;
+
+mod neural;
+mod recog;
+mod simpy;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -26,40 +32,82 @@ use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString};
 
-fn model_err(e: ModelError) -> PyErr {
+pub(crate) fn model_err(e: ModelError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-fn data_err(e: DataError) -> PyErr {
+pub(crate) fn data_err(e: DataError) -> PyErr {
     match e {
         DataError::Io { .. } => PyOSError::new_err(e.to_string()),
         e => PyValueError::new_err(e.to_string()),
     }
 }
 
-fn sim_err(e: SimError) -> PyErr {
+pub(crate) fn sim_err(e: SimError) -> PyErr {
     PyValueError::new_err(e.to_string())
+}
+
+/// A panic's payload as a `RuntimeError`.
+fn panic_err(payload: Box<dyn std::any::Any + Send>) -> PyErr {
+    let why = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".into());
+    PyRuntimeError::new_err(format!(
+        "internal error in proprio (a panic, please report it): {why}"
+    ))
 }
 
 /// Runs `work` without the GIL, turning a panic into a `RuntimeError`: no panic crosses into
 /// Python.
-fn detached<T: Send>(py: Python<'_>, work: impl FnOnce() -> PyResult<T> + Send) -> PyResult<T> {
+pub(crate) fn detached<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce() -> PyResult<T> + Send,
+) -> PyResult<T> {
     py.detach(|| catch_unwind(AssertUnwindSafe(work)))
-        .unwrap_or_else(|payload| {
-            let why = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "no message".into());
-            Err(PyRuntimeError::new_err(format!(
-                "internal error in proprio (a panic, please report it): {why}"
-            )))
+        .unwrap_or_else(|payload| Err(panic_err(payload)))
+}
+
+/// Runs long `work` (a fit, a simulation) on a thread of its own while this thread, without
+/// the GIL, waits for it and every 50 ms takes the GIL to check for signals
+/// (`Python::check_signals`): Ctrl-C raises `KeyboardInterrupt` at once. The library has no
+/// way to stop a fit midway, so the abandoned work runs on to its end in the background and
+/// its result is dropped. A panic becomes a `RuntimeError`, as in [`detached`].
+pub(crate) fn interruptible<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce() -> PyResult<T> + Send + 'static,
+) -> PyResult<T> {
+    let (tx, rx) = channel();
+    std::thread::Builder::new()
+        .name("proprio-work".into())
+        .spawn(move || {
+            // The receiver is gone when the caller was interrupted: nothing to tell.
+            let _ = tx.send(catch_unwind(AssertUnwindSafe(work)));
         })
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot start a worker thread: {e}")))?;
+    // A `Receiver` is not `Sync`: the closure below borrows it through a mutex.
+    let rx = std::sync::Mutex::new(rx);
+    loop {
+        let next = py.detach(|| match rx.lock() {
+            Ok(rx) => rx.recv_timeout(Duration::from_millis(50)),
+            Err(_) => Err(RecvTimeoutError::Disconnected),
+        });
+        match next {
+            Ok(done) => return done.unwrap_or_else(|payload| Err(panic_err(payload))),
+            Err(RecvTimeoutError::Timeout) => py.check_signals()?,
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(PyRuntimeError::new_err(
+                    "internal error in proprio: the worker thread ended without a result",
+                ))
+            }
+        }
+    }
 }
 
 /// Windows of `w` states × `c` channels from the rows of `x` (each row one flattened window,
 /// `[step][channel]`), labelled `y` (0 when predicting).
-fn windows_of(
+pub(crate) fn windows_of(
     x: &PyReadonlyArray2<'_, f32>,
     w: usize,
     c: usize,
@@ -180,13 +228,20 @@ fn gamma_of(v: &Bound<'_, PyAny>) -> PyResult<Gamma> {
     Ok(Gamma::Value(v.extract::<f64>()?))
 }
 
-/// A fitted classifier of `proprio-models` (any kind), as `Box<dyn Classifier>`.
-#[pyclass(module = "proprio._proprio", name = "Model", frozen)]
-struct Model {
-    inner: Box<dyn Classifier>,
+/// The model of `kind` in `bytes` (`Classifier::to_bytes`): the decoders of `proprio-models`
+/// and `proprio-neural`, as the CLI's registry; `None` for a kind neither knows.
+pub(crate) fn decode(kind: &str, bytes: &[u8]) -> Option<Result<Box<dyn Classifier>, ModelError>> {
+    proprio_models::decode(kind, bytes).or_else(|| proprio_neural::decode(kind, bytes))
 }
 
-fn fit_with(
+/// A fitted classifier of `proprio-models` (any kind), as `Box<dyn Classifier>`.
+#[pyclass(module = "proprio._proprio", name = "Model", frozen)]
+pub(crate) struct Model {
+    pub(crate) inner: Box<dyn Classifier>,
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fit_with(
     py: Python<'_>,
     trainer: Box<dyn Trainer>,
     x: PyReadonlyArray2<'_, f32>,
@@ -201,7 +256,7 @@ fn fit_with(
     let cw = class_weights(class_weight, &labels, n_classes)?;
     let windows = windows_of(&x, w, c, Some(labels))?;
     drop((x, y));
-    let inner = detached(py, move || {
+    let inner = interruptible(py, move || {
         let data = TrainingSet {
             windows: &windows,
             n_classes,
@@ -369,10 +424,10 @@ impl Model {
         PyBytes::new(py, &self.inner.to_bytes())
     }
 
-    /// Reads a model of `kind` from the bytes of `to_bytes` (`proprio_models::decode`).
+    /// Reads a model of `kind` from the bytes of `to_bytes` ([`decode`]).
     #[staticmethod]
     fn from_bytes(kind: &str, data: &[u8]) -> PyResult<Model> {
-        match proprio_models::decode(kind, data) {
+        match decode(kind, data) {
             Some(r) => Ok(Model {
                 inner: r.map_err(model_err)?,
             }),
@@ -394,8 +449,8 @@ impl Model {
 
 /// A `proprio_data::Dataset`: episodes sharing one channel list, and the class list.
 #[pyclass(module = "proprio._proprio", name = "Dataset", frozen)]
-struct PyDataset {
-    inner: Dataset,
+pub(crate) struct PyDataset {
+    pub(crate) inner: Dataset,
 }
 
 impl PyDataset {
@@ -632,7 +687,7 @@ fn simulate(
     config: Option<PathBuf>,
 ) -> PyResult<PyDataset> {
     let objects = objects.to_string();
-    let inner = detached(py, move || {
+    let inner = interruptible(py, move || {
         let cfg = match &config {
             Some(p) => SimConfig::from_file(p).map_err(sim_err)?,
             None => SimConfig::default(),
@@ -669,6 +724,18 @@ fn _proprio(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_svm, m)?)?;
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_class::<recog::FittedPipeline>()?;
+    m.add_class::<recog::PyRecognizer>()?;
+    m.add_class::<recog::PyStream>()?;
+    m.add_class::<recog::PyMajorityVote>()?;
+    m.add_function(wrap_pyfunction!(neural::fit_network, m)?)?;
+    m.add_function(wrap_pyfunction!(recog::windows, m)?)?;
+    m.add_function(wrap_pyfunction!(recog::fit_standardization, m)?)?;
+    m.add_function(wrap_pyfunction!(recog::preprocess_windows, m)?)?;
+    m.add_function(wrap_pyfunction!(recog::fit_pipeline, m)?)?;
+    m.add_function(wrap_pyfunction!(simpy::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(simpy::render, m)?)?;
+    m.add_function(wrap_pyfunction!(simpy::openhand_replay_columns, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -68,3 +68,35 @@ def test_read_a_csv_with_named_columns(tmp_path):
     df = ds.to_pandas()
     assert list(df.columns) == ["episode", "label", "step", "plan", "p1", "l1"]
     assert df.p1.tolist() == [0.1, 0.2, 0.3] and df.step.tolist() == [0, 1, 0]
+
+
+def test_from_pandas_round_trip(sim):
+    df = sim.to_pandas()
+    back = proprio.Dataset.from_pandas(df)
+    assert back.classes == sim.classes and back.channels == sim.channels
+    assert back.ids == sim.ids and back.meta_keys == sim.meta_keys
+    pd.testing.assert_frame_equal(back.to_pandas(), df)
+    for i in range(len(sim)):
+        np.testing.assert_array_equal(back.episode(i), sim.episode(i))
+
+
+def test_from_pandas_of_any_frame():
+    df = pd.DataFrame(
+        dict(
+            trial=["a", "a", "b", "b", "b"],
+            obj=["mug", "mug", "cup", "cup", "cup"],
+            t=[1, 0, 2, 0, 1],
+            pos=[0.2, 0.1, 0.5, 0.3, 0.4],
+            load=[2.0, 1.0, 5.0, 3.0, 4.0],
+            plan=["1", "1", "2", "2", "2"],
+        )
+    )
+    ds = proprio.Dataset.from_pandas(
+        df, episode="trial", label="obj", order="t", angles=["pos"], torques="load", groups="plan"
+    )
+    assert ds.ids == ["a", "b"] and ds.labels == ["mug", "cup"] and ds.meta("plan") == ["1", "2"]
+    np.testing.assert_array_equal(ds.episode(1), [[0.3, 3.0], [0.4, 4.0], [0.5, 5.0]])
+    with pytest.raises(ValueError, match="say which columns are channels"):
+        proprio.Dataset.from_pandas(df, episode="trial", label="obj")
+    with pytest.raises(TypeError, match="unexpected columns: speed"):
+        proprio.Dataset.from_pandas(df, speed="pos")

@@ -82,8 +82,10 @@ def test_the_extension_checks_its_own_input():
         _proprio.fit_random_forest(X32, 1, 3, y.astype(np.int64), 2)
     with pytest.raises(ValueError, match="corrupt model: random forest"):
         _proprio.Model.from_bytes("rf", b"\x01\x02\x03")
-    with pytest.raises(ValueError, match="unknown model kind `tcn`"):
+    with pytest.raises(ValueError, match="corrupt model: neural"):
         _proprio.Model.from_bytes("tcn", b"")
+    with pytest.raises(ValueError, match="unknown model kind `gbm`"):
+        _proprio.Model.from_bytes("gbm", b"")
 
 
 def test_data_errors():

@@ -168,7 +168,7 @@ def test_the_gil_is_released_during_fit():
     rng = np.random.default_rng(0)
     X = rng.normal(size=(6000, 40))
     y = (X[:, :3].sum(axis=1) > 0).astype(int)
-    rf = proprio.RandomForest(n_estimators=60, random_state=0)
+    rf = proprio.RandomForest(n_estimators=150, random_state=0)
     t = threading.Thread(target=rf.fit, args=(X, y))
     gaps, last = [], time.perf_counter()
     start = last

@@ -254,6 +254,29 @@ impl Recognizer {
     }
 }
 
+/// All windows of the episodes of `ds` at `stride`, made by a fitted preprocessor `pre` as
+/// training makes them (labels are `ds`'s own class indices; an episode shorter than
+/// `window` gives none). A window length or stride of 0, or a channel of `pre` that `ds`
+/// lacks, is an error. For callers that fit the preprocessing without a classifier (the
+/// Python bindings); [`Recognizer::windows`] is the same with a model's classes.
+pub fn windows_for(
+    pre: &Preprocessor,
+    ds: &Dataset,
+    window: usize,
+    stride: usize,
+) -> Result<WindowSet, RecognitionError> {
+    Windows::try_count(0, window, stride)?;
+    let map = pre.channel_map(&ds.channels)?;
+    Ok(build_windows(
+        pre,
+        &ds.episodes,
+        &ds.labels(),
+        &map,
+        window,
+        stride,
+    ))
+}
+
 /// Windows of `episodes` (labels and window episode indices follow the slice's order).
 pub(crate) fn build_windows(
     pre: &Preprocessor,

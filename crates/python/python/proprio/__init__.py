@@ -2,15 +2,22 @@
 
 Thin bindings over the Rust crates of proprio (the compiled module ``proprio._proprio``):
 
-* :class:`RandomForest` and :class:`SVM`, scikit-learn classifiers (``fit``, ``predict``,
-  ``predict_proba``, ``score``, ``get_params``/``set_params``; they work in ``Pipeline``,
-  ``clone``, ``cross_val_score`` and ``GroupKFold``);
-* :func:`read` and :func:`simulate`, which return a :class:`Dataset` (``to_pandas()``: one row
-  per step, as the native Parquet format).
+* :class:`RandomForest`, :class:`SVM` and the paper's networks :class:`FCNN`, :class:`LSTM`,
+  :class:`TCN`, scikit-learn classifiers (``fit``, ``predict``, ``predict_proba``, ``score``,
+  ``get_params``/``set_params``; they work in ``Pipeline``, ``clone``, ``cross_val_score`` and
+  ``GroupKFold``);
+* :func:`read`, :func:`simulate` and :func:`replay`, which return a :class:`Dataset`
+  (``to_pandas()`` and ``Dataset.from_pandas``: one row per step, as the native Parquet
+  format); :func:`render` draws an episode (PNG bytes, or a file);
+* :func:`windows` (arrays of windows, labels and groups) and :class:`Preprocessor` (a
+  scikit-learn transformer: standardization, low-pass filter, window statistics);
+* :class:`Recognizer` (model files shared with the CLI, streaming recognition step by step)
+  and :class:`MajorityVote`.
 
 X is a NumPy array of windows, ``(n, w, channels)``, or flattened, ``(n, features)``. The work
-(fitting, predicting, reading, simulating) runs in Rust with the GIL released; a Rust error
-becomes a ``ValueError`` with the same message (``OSError`` for files).
+(fitting, predicting, reading, simulating) runs in Rust with the GIL released, and Ctrl-C
+interrupts a long fit; a Rust error becomes a ``ValueError`` with the same message (``OSError``
+for files).
 """
 
 from __future__ import annotations
@@ -25,7 +32,24 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _proprio
 
-__all__ = ["RandomForest", "SVM", "Dataset", "read", "simulate", "__version__"]
+__all__ = [
+    "RandomForest",
+    "SVM",
+    "FCNN",
+    "LSTM",
+    "TCN",
+    "Preprocessor",
+    "Recognizer",
+    "Stream",
+    "MajorityVote",
+    "Dataset",
+    "read",
+    "simulate",
+    "replay",
+    "render",
+    "windows",
+    "__version__",
+]
 __version__ = _proprio.__version__
 
 
@@ -227,6 +251,84 @@ class SVM(_Classifier):
         )
 
 
+class _Network(_Classifier):
+    """What the three networks share: burn on the CPU, the paper's hyper-parameters by default
+    (each ``None`` keeps the network's own value, ``NeuralParams::new``)."""
+
+    _kind = "network"
+    _network = None
+
+    def __init__(
+        self,
+        *,
+        epochs=None,
+        batch_size=None,
+        patience=None,
+        learning_rate=None,
+        dropout=None,
+        l1=None,
+        augment=None,
+        layers=None,
+        class_weight=None,
+        random_state=None,
+    ):
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.patience = patience
+        self.learning_rate = learning_rate
+        self.dropout = dropout
+        self.l1 = l1
+        self.augment = augment
+        self.layers = layers
+        self.class_weight = class_weight
+        self.random_state = random_state
+
+    def _fit_params(self):
+        opt = lambda name, v: None if v is None else _count(name, v)  # noqa: E731
+        lr = self.learning_rate
+        if lr is not None:
+            lr = (float(lr), 1e-6) if isinstance(lr, numbers.Real) else tuple(map(float, lr))
+        return dict(
+            network=self._network,
+            epochs=opt("epochs", self.epochs),
+            batch_size=opt("batch_size", self.batch_size),
+            patience=opt("patience", self.patience),
+            learning_rate=lr,
+            dropout=None if self.dropout is None else float(self.dropout),
+            l1=None if self.l1 is None else float(self.l1),
+            augment=self.augment,
+            layers=None if self.layers is None else [_count("layers", n) for n in self.layers],
+        )
+
+
+class FCNN(_Network):
+    """The paper's fully-connected network (proprio's ``fcnn``: 128 and 64 units, dropout 0.1,
+    L1 1e-4, Adam from 1e-3, delay augmentation), on the flattened window.
+
+    ``epochs`` (at most; early stopping after ``patience`` epochs without a better validation
+    loss), ``batch_size``, ``learning_rate`` (a start, or ``(start, floor)``), ``dropout``,
+    ``l1``, ``augment`` (``"none"`` or ``"delay"``), ``layers`` (units per hidden layer),
+    ``class_weight``, ``random_state``: ``None`` keeps the paper's value. The validation split
+    holds out windows (a window array has no episodes).
+    """
+
+    _network = "fcnn"
+
+
+class LSTM(_Network):
+    """The paper's LSTM (proprio's ``lstm``: three layers of 128, 64, 32 units): the window read
+    as a sequence of states. Parameters as :class:`FCNN`."""
+
+    _network = "lstm"
+
+
+class TCN(_Network):
+    """The paper's temporal convolutional network (proprio's ``tcn``: residual dilated causal
+    blocks of 256, 256, 128 filters, dilations 1, 2, 4). Parameters as :class:`FCNN`."""
+
+    _network = "tcn"
+
+
 def _count(name, v):
     """A non-negative int hyper-parameter (the Rust builder checks its range)."""
     if isinstance(v, bool) or not isinstance(v, numbers.Integral):
@@ -286,7 +388,55 @@ class Dataset:
         ``label``, ``step``, the metadata columns, then one float64 column per channel."""
         import pandas as pd
 
-        return pd.DataFrame(self._inner.columns())
+        df = pd.DataFrame(self._inner.columns())
+        # What a table cannot say, for from_pandas: each channel's role.
+        df.attrs["proprio_roles"] = dict(self.channels)
+        return df
+
+    _ROLE_FIELDS = {
+        "angle": "angles",
+        "torque": "torques",
+        "action": "actions",
+        "signal": "signals",
+        "truth": "truth",
+    }
+
+    @classmethod
+    def from_pandas(cls, df, *, episode="episode", label="label", order=None, **columns):
+        """A dataset from a DataFrame with one row per step (as :meth:`to_pandas` gives).
+
+        ``columns`` name the channel columns by role, as :func:`read` (``angles``, ``torques``,
+        ``actions``, ``signals``, ``truth``) and the metadata columns (``groups``); without
+        channel columns, the roles :meth:`to_pandas` stored in ``df.attrs`` are used and every
+        other column but ``episode``, ``label`` and ``step`` is metadata. ``order``: a column
+        to sort the steps of an episode by (default ``step`` when there is one). Read by
+        proprio's own reader, through a Parquet file (needs pyarrow).
+        """
+        import os
+        import tempfile
+
+        unknown = set(columns) - set(cls._ROLE_FIELDS.values()) - {"groups"}
+        if unknown:
+            raise TypeError(f"from_pandas() got unexpected columns: {', '.join(sorted(unknown))}")
+        if not any(k in columns for k in cls._ROLE_FIELDS.values()):
+            roles = df.attrs.get("proprio_roles")
+            if not roles:
+                raise ValueError(
+                    "say which columns are channels (angles=, torques=, actions=, signals=, "
+                    "truth=): this DataFrame does not come from Dataset.to_pandas"
+                )
+            for name, role in roles.items():
+                columns.setdefault(cls._ROLE_FIELDS[role], []).append(name)
+            if "groups" not in columns:
+                taken = {episode, label, "step", *roles}
+                columns["groups"] = [c for c in df.columns if c not in taken]
+        if order is None and "step" in df.columns:
+            order = "step"
+        with tempfile.TemporaryDirectory(prefix="proprio-df-") as tmp:
+            path = os.path.join(tmp, "table.parquet")
+            df.to_parquet(path, index=False)
+            return read(path, format="parquet", episode=episode, label=label, order=order,
+                        **columns)  # fmt: skip
 
     def write_parquet(self, path):
         """Writes the native Parquet file (pandas and ``proprio`` read it back)."""
@@ -314,3 +464,8 @@ def simulate(objects="paper", *, episodes=10, steps=100, seed=0, **options):
     return Dataset(
         _proprio.simulate(objects, episodes=episodes, steps=steps, seed=seed, **options)
     )
+
+
+# The pipeline and the simulator's other tools (they use the classes above).
+from ._recognition import MajorityVote, Preprocessor, Recognizer, Stream, windows  # noqa: E402
+from ._sim import render, replay  # noqa: E402
