@@ -200,6 +200,7 @@ mod tests {
     fn gear_friction_holds_the_shaft_and_the_current_follows_the_position_error() {
         let mut cfg = SimConfig::default();
         cfg.actuator.gear_friction = 0.2;
+        cfg.actuator.gear_friction_load = 0.0;
         let mut a = Actuator::new(&cfg.actuator);
         // Hold a 0.3 N·m load: the shaft settles where the drive is within the friction band.
         a.goal = 0.1;

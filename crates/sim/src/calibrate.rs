@@ -985,6 +985,7 @@ mod tests {
             include_str!("../config/fitted-openhand.toml"),
             include_str!("../config/fitted-openhand-fit1.toml"),
             include_str!("../config/fitted-openhand-fit5.toml"),
+            include_str!("../config/fitted-openhand-fit14.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
