@@ -254,8 +254,7 @@ fn hash_of(v: &impl Serialize) -> String {
 /// classifier's training changes what a unit computes, so that a rerun in an old folder starts
 /// afresh instead of mixing old results with new. 2: the simulator without friction in the
 /// position pass and the networks' delay augmentation (Dec 2026). 3: multibody finger joints.
-/// 4: the default configuration fit 14 (a cache of the default run is tagged without it).
-const CACHE_GENERATION: u32 = 4;
+const CACHE_GENERATION: u32 = 3;
 
 impl Runner {
     pub fn new(opts: Options) -> Result<Runner> {

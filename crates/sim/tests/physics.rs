@@ -322,9 +322,8 @@ fn multibody_finger_links_stay_connected_under_load() {
             let o = d.translation();
             worst = worst.max((o.x as f64 - end[0]).hypot(o.y as f64 - end[1]));
         }
-        // (about 33 N on fit 14, whose gearbox loses more per unit of load; 80 N on fit 10)
         assert!(
-            h.tension[0] > 25.0,
+            h.tension[0] > 50.0,
             "the finger should be loaded: {} N",
             h.tension[0]
         );

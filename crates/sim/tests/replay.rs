@@ -466,11 +466,15 @@ fn the_travel_of_a_position_unit_is_read_from_the_positions_quantum() {
         None
     );
     // the shared recordings were made with 3,072 counts per unit: 0.75 turn (not the 0.7 of
-    // the OpenHand node's Model O class, the default before fit 14), which the default has
+    // the OpenHand node's Model O class, the default's; fit 14 has the measured one)
     let real = recording();
     let got = normalized_travel_from_quantum(real, &ReplayColumns::openhand(), 4096, 100).unwrap();
     assert_eq!(got, Some(0.75));
-    assert_eq!(SimConfig::default().actuator.normalized_travel, 0.75);
+    assert_ne!(SimConfig::default().actuator.normalized_travel, 0.75);
+    let fit14 =
+        SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit14.toml"))
+            .unwrap();
+    assert_eq!(fit14.actuator.normalized_travel, 0.75);
 }
 
 #[test]
