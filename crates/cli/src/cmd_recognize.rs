@@ -12,8 +12,16 @@ use proprio_recognition::{Recognizer, StepOutput, StopRule};
 use crate::args::{DataArgs, StopArgs};
 use crate::common::{load, load_model, model_columns};
 
-/// The CSV line of one step, and whether the episode stops there.
-fn step_line(rec: &Recognizer, rule: &StopRule, episode: &str, o: &StepOutput) -> (String, bool) {
+/// The CSV line of one step (with the newest window's probabilities when `probabilities`: Rust's
+/// shortest representation, which reads back as the same float), and whether the episode stops
+/// there.
+fn step_line(
+    rec: &Recognizer,
+    rule: &StopRule,
+    episode: &str,
+    o: &StepOutput,
+    probabilities: bool,
+) -> (String, bool) {
     let c = o.decision_certainty();
     let predicted = if rule.rejects(c) {
         "unknown"
@@ -21,10 +29,15 @@ fn step_line(rec: &Recognizer, rule: &StopRule, episode: &str, o: &StepOutput) -
         rec.classes[o.prediction].as_str()
     };
     let calibrated = o.calibrated.map(|v| format!("{v:.6}")).unwrap_or_default();
-    let line = format!(
+    let mut line = format!(
         "{episode},{},{predicted},{:.6},{calibrated}",
         o.step, o.certainty
     );
+    if probabilities {
+        for p in &o.probabilities {
+            line.push_str(&format!(",{p}"));
+        }
+    }
     let stop = rule.stops(c, o.windows);
     if stop {
         eprintln!(
@@ -42,6 +55,7 @@ pub fn recognize(
     model: &Path,
     data: &Path,
     episode: Option<&str>,
+    probabilities: bool,
     stop: &StopArgs,
     columns: &DataArgs,
 ) -> Result<()> {
@@ -53,7 +67,13 @@ pub fn recognize(
     let rec = &bundle.recognizer;
     let out = io::stdout();
     let mut out = BufWriter::new(out.lock());
-    writeln!(out, "episode,step,predicted,certainty,calibrated")?;
+    let mut header = String::from("episode,step,predicted,certainty,calibrated");
+    if probabilities {
+        for c in &rec.classes {
+            header.push_str(&format!(",p_{c}"));
+        }
+    }
+    writeln!(out, "{header}")?;
     if data.as_os_str() == "-" {
         let names: Vec<String> = rec
             .preprocessor
@@ -82,7 +102,8 @@ pub fn recognize(
                 continue;
             }
             if let Some(o) = s.push(&state)? {
-                let (line, stop) = step_line(rec, &rule, id.as_deref().unwrap_or("-"), &o);
+                let (line, stop) =
+                    step_line(rec, &rule, id.as_deref().unwrap_or("-"), &o, probabilities);
                 writeln!(out, "{line}")?;
                 stopped = stop;
                 // A live pipe wants each line as it comes.
@@ -117,7 +138,7 @@ pub fn recognize(
                 .with_context(|| format!("episode `{}`", ep.id))?
             {
                 any = true;
-                let (line, stop) = step_line(rec, &rule, &ep.id, &o);
+                let (line, stop) = step_line(rec, &rule, &ep.id, &o, probabilities);
                 writeln!(out, "{line}")?;
                 if stop {
                     break;

@@ -156,6 +156,10 @@ enum Command {
         /// Only this episode (default: every episode)
         #[arg(long, value_name = "ID")]
         episode: Option<String>,
+        /// Also write the newest window's class probabilities, one column `p_CLASS` per class,
+        /// at full precision (each value reads back as the same float)
+        #[arg(long)]
+        probabilities: bool,
         #[command(flatten)]
         stop: StopArgs,
         #[command(flatten)]
@@ -237,9 +241,17 @@ fn main() -> ExitCode {
             model,
             data,
             episode,
+            probabilities,
             stop,
             columns,
-        } => cmd_recognize::recognize(&model, &data, episode.as_deref(), &stop, &columns),
+        } => cmd_recognize::recognize(
+            &model,
+            &data,
+            episode.as_deref(),
+            probabilities,
+            &stop,
+            &columns,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

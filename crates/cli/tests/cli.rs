@@ -146,6 +146,35 @@ fn train_eval_json_and_recognize() {
     assert_eq!(lines.len(), 1 + 21, "one line per step from step w-1 on");
     assert!(lines[1].starts_with("wide1,19,"));
 
+    // --probabilities: the same lines with one column per class, the window's probabilities
+    let o = run(&[
+        "recognize",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+        "--episode",
+        "wide1",
+        "--probabilities",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let with: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
+    assert!(
+        with[0].starts_with("episode,step,predicted,certainty,calibrated,p_"),
+        "{}",
+        with[0]
+    );
+    let classes = with[0].split(',').count() - 5;
+    assert!(classes >= 2, "{}", with[0]);
+    assert_eq!(with.len(), lines.len());
+    for (a, b) in with[1..].iter().zip(&lines[1..]) {
+        let f: Vec<&str> = a.split(',').collect();
+        assert_eq!(f[..5].join(","), *b, "the first five columns are unchanged");
+        let p: Vec<f64> = f[5..].iter().map(|v| v.parse().unwrap()).collect();
+        assert_eq!(p.len(), classes);
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6, "{a}");
+    }
+
     // The same rows on standard input give the same lines.
     let csv = std::fs::read_to_string(&test).unwrap();
     let rows: Vec<&str> = csv

@@ -57,6 +57,22 @@ def python_lines(rec, ds):
     return lines
 
 
+def assert_same_probabilities(rec, ds, model, data):
+    """`proprio recognize --probabilities` writes each step's window probabilities at full
+    precision: Python's must be the same floats, bit for bit."""
+    out = run("recognize", "--model", model, "--data", data, "--probabilities").splitlines()
+    header = out[0].split(",")
+    assert header[5:] == [f"p_{c}" for c in rec.classes]
+    cli = {}
+    for line in out[1:]:
+        f = line.split(",")
+        cli.setdefault(f[0], []).append([float(v) for v in f[5:]])
+    py = {id_: s.probabilities for id_, s in rec.recognize(ds).items()}
+    assert sorted(cli) == sorted(py)
+    for id_, rows in cli.items():
+        np.testing.assert_array_equal(np.array(rows), py[id_])
+
+
 def python_eval(rec, ds):
     """`proprio eval --json`'s window count and accuracy, and its confusion matrix of the
     episodes' votes, from the Python recognizer."""
@@ -87,6 +103,7 @@ def test_a_cli_model_file_gives_the_same_numbers_in_python(sim, tmp_path):
     cli = run("recognize", "--model", model, "--data", data).splitlines()
     assert len(cli) > 100
     assert python_lines(rec, ds) == cli
+    assert_same_probabilities(rec, ds, model, data)
     # Single windows: count, accuracy and confusion of `proprio eval`.
     ev = json.loads(run("eval", "--model", model, "--data", data, "--json"))
     n, acc, confusion = python_eval(rec, ds)
@@ -105,6 +122,7 @@ def test_a_python_model_file_gives_the_same_numbers_in_the_cli(sim, tmp_path):
     rec.save(model)
     cli = run("recognize", "--model", model, "--data", data).splitlines()
     assert python_lines(rec, ds) == cli
+    assert_same_probabilities(rec, ds, model, data)
     ev = json.loads(run("eval", "--model", model, "--data", data, "--json"))
     n, acc, confusion = python_eval(rec, ds)
     assert (ev["windows"]["count"], ev["windows"]["accuracy"], ev["confusion"]) == (
