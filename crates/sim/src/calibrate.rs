@@ -60,12 +60,12 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
     Parameter { key, lo, hi, log }
 }
 
-/// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
-/// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
-/// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
 /// The fidelity channels of the object's pose (see [`loss_weighted`]).
 pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 
+/// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
+/// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
+/// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
 pub const PARAMETERS: [Parameter; 16] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
