@@ -49,11 +49,11 @@ pub struct CalibrateArgs {
     pub population: Option<usize>,
     /// Weight of the object's pose channels (x, y, yaw) in the loss against the actuator
     /// channels (lag, load), which are what the models see (1: all alike)
-    #[arg(long, default_value_t = 1.0, value_name = "W", value_parser = pose_weight)]
+    #[arg(long, default_value_t = 1.0, value_name = "W", value_parser = weight)]
     pub pose_weight: f64,
-    /// Weight of the systematic error (per object and channel, the replays' mean error over
+    /// Weight of the systematic error (per object and actuator channel, the replays' mean error over
     /// the object's episodes) in the loss; 0 gives the per-episode loss of fits 1-13
-    #[arg(long, default_value_t = proprio_sim::calibrate::SYSTEMATIC_WEIGHT, value_name = "W", value_parser = pose_weight)]
+    #[arg(long, default_value_t = proprio_sim::calibrate::SYSTEMATIC_WEIGHT, value_name = "W", value_parser = weight)]
     pub systematic_weight: f64,
     /// Steps replayed from each episode's start
     #[arg(long, default_value_t = 100, value_name = "N")]
@@ -192,11 +192,9 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn pose_weight(s: &str) -> Result<f64, String> {
+fn weight(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(w) if w.is_finite() && w >= 0.0 => Ok(w),
-        _ => Err(format!(
-            "`{s}`: expected a weight ≥ 0 (1: every channel alike)"
-        )),
+        _ => Err(format!("`{s}`: expected a weight ≥ 0")),
     }
 }
