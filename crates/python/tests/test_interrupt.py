@@ -15,8 +15,11 @@ import proprio
 
 LONG_FIT = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
     import numpy as np, proprio
+    # A process started in the background of a non-interactive shell (as CI may start this
+    # one) inherits SIGINT ignored; Python's own handler is what a user at a terminal has.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     rng = np.random.default_rng(0)
     X = rng.normal(size=(20000, 40))
     y = (X[:, :3].sum(axis=1) > 0).astype(int)
@@ -53,7 +56,16 @@ def test_sigint_interrupts_a_long_random_forest_fit():
     assert took < 3.0, f"{took:.2f} s from SIGINT to exit"
 
 
-def test_an_interrupted_fit_leaves_the_estimator_usable():
+@pytest.fixture
+def python_sigint_handler():
+    """Python's Ctrl-C handler, as at a terminal, even where this process inherited SIGINT
+    ignored (a background job of a non-interactive shell)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_an_interrupted_fit_leaves_the_estimator_usable(python_sigint_handler):
     rng = np.random.default_rng(1)
     X = rng.normal(size=(8000, 30))
     # Noisy labels grow deep trees: about 3 s for the whole forest on two cores.
