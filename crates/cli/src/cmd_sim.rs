@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use proprio_data::io::{read_dataset, write_parquet};
 use proprio_sim::plan::{plans_from_csv, recorded_action_scale};
-use proprio_sim::render::{find_episode, frame_steps, render_episode, EpisodeView};
+use proprio_sim::render::{find_episode, frame_steps, no_episode, render_episode, EpisodeView};
 use proprio_sim::{
     select_objects, simulate as run_simulation, ActionPlan, PlanSource, SimConfig, SimError,
     SimOptions,
@@ -169,14 +169,9 @@ pub fn render(args: &RenderArgs) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.data.display()))?;
     let index = find_episode(&ds, &args.episode).with_context(|| {
         format!(
-            "{}: no episode `{}` ({} episodes{})",
+            "{}: {}",
             args.data.display(),
-            args.episode,
-            ds.len(),
-            ds.episodes
-                .first()
-                .map(|e| format!(", e.g. `{}`", e.id))
-                .unwrap_or_default()
+            no_episode(&ds, &args.episode)
         )
     })?;
     let label = &ds.episodes[index].label;

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use proprio_sim::render::{find_episode, frame_steps, render_episode, EpisodeView};
+use proprio_sim::render::{find_episode, frame_steps, no_episode, render_episode, EpisodeView};
 use proprio_sim::replay::{replay as sim_replay, ReplayColumns, ReplayOptions};
 use proprio_sim::{select_objects, SimConfig};
 use pyo3::exceptions::PyValueError;
@@ -120,16 +120,8 @@ pub(crate) fn render(
     let ds = &dataset.inner;
     crate::detached(py, || {
         let cfg = sim_config(config)?;
-        let index = find_episode(ds, &episode).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "no episode `{episode}` ({} episodes{})",
-                ds.len(),
-                ds.episodes
-                    .first()
-                    .map(|e| format!(", e.g. `{}`", e.id))
-                    .unwrap_or_default()
-            ))
-        })?;
+        let index = find_episode(ds, &episode)
+            .ok_or_else(|| PyValueError::new_err(no_episode(ds, &episode)))?;
         let label = &ds.episodes[index].label;
         let object = match &objects {
             Some(sel) => Some(

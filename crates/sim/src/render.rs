@@ -184,6 +184,19 @@ pub fn find_episode(ds: &Dataset, id: &str) -> Option<usize> {
         .or_else(|| id.parse::<usize>().ok().filter(|&i| i < ds.len()))
 }
 
+/// What to say when [`find_episode`] finds nothing: the id, how many episodes there are, and
+/// one that exists.
+pub fn no_episode(ds: &Dataset, id: &str) -> String {
+    format!(
+        "no episode `{id}` ({} episodes{})",
+        ds.len(),
+        ds.episodes
+            .first()
+            .map(|e| format!(", e.g. `{}`", e.id))
+            .unwrap_or_default()
+    )
+}
+
 /// `frames` steps evenly spaced over `n_states` states, the first and the last included.
 pub fn frame_steps(n_states: usize, frames: usize) -> Vec<usize> {
     if n_states == 0 || frames == 0 {
