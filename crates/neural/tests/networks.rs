@@ -5,14 +5,12 @@ use std::str::FromStr;
 
 use proprio_data::Windows;
 use proprio_models::{Classifier, ModelError, Trainer, TrainingSet};
-use proprio_neural::{
-    decode, Augment, Device, Network, NeuralClassifier, NeuralParams, WeightInit,
-};
+use proprio_neural::{decode, Augment, Device, Network, NeuralParams, WeightInit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 mod common;
-use common::{task, C, M, W};
+use common::{fit, task, C, M, W};
 
 fn small(network: Network) -> NeuralParams {
     let p = NeuralParams::new(network).progress(false).batch_size(16);
@@ -25,16 +23,6 @@ fn small(network: Network) -> NeuralParams {
             .epochs(40)
             .learning_rate(3e-3, 1e-6),
     }
-}
-
-fn fit(p: NeuralParams, windows: &Windows, seed: u64) -> NeuralClassifier {
-    let data = TrainingSet {
-        windows,
-        n_classes: M,
-        class_weight: None,
-        seed,
-    };
-    p.check().unwrap().fit_neural(&data).unwrap()
 }
 
 fn learns(network: Network) {

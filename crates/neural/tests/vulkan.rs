@@ -6,12 +6,11 @@
 //! tests fail when `CI` is set and are skipped, with a note, otherwise.
 #![cfg(feature = "vulkan")]
 
-use proprio_data::Windows;
 use proprio_models::{Classifier, TrainingSet};
 use proprio_neural::{Device, Network, NeuralClassifier, NeuralParams};
 
 mod common;
-use common::{task, M};
+use common::{fit, task, M};
 /// Largest difference allowed between a probability on Vulkan and on flex, same weights.
 /// Both compute in f32 (softmax in f64 from the f32 logits), with other summation orders.
 const TOL: f64 = 1e-4;
@@ -44,16 +43,6 @@ fn small(network: Network, epochs: usize) -> NeuralParams {
             .dilations(vec![1, 4])
             .learning_rate(3e-3, 1e-6),
     }
-}
-
-fn fit(p: NeuralParams, windows: &Windows, seed: u64) -> NeuralClassifier {
-    let data = TrainingSet {
-        windows,
-        n_classes: M,
-        class_weight: None,
-        seed,
-    };
-    p.check().unwrap().fit_neural(&data).unwrap()
 }
 
 /// Weights trained on flex, loaded on both devices: the same probabilities within `TOL`.

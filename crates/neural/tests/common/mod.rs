@@ -1,6 +1,8 @@
 //! The small task the network tests share (tests/networks.rs, tests/vulkan.rs).
 
 use proprio_data::Windows;
+use proprio_models::TrainingSet;
+use proprio_neural::{NeuralClassifier, NeuralParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -31,4 +33,15 @@ pub fn task(n_per_class: usize, seed: u64) -> Windows {
         }
     }
     out
+}
+
+/// Checks `p` and fits it on `windows` (the task's `M` classes, no class weights).
+pub fn fit(p: NeuralParams, windows: &Windows, seed: u64) -> NeuralClassifier {
+    let data = TrainingSet {
+        windows,
+        n_classes: M,
+        class_weight: None,
+        seed,
+    };
+    p.check().unwrap().fit_neural(&data).unwrap()
 }
