@@ -55,6 +55,10 @@ pub struct CalibrateArgs {
     /// the object's episodes) in the loss; 0 gives the per-episode loss of fits 1-13
     #[arg(long, default_value_t = proprio_sim::calibrate::SYSTEMATIC_WEIGHT, value_name = "W", value_parser = weight)]
     pub systematic_weight: f64,
+    /// Weight of the pose gain error (per object and pose channel, how far the median replay's
+    /// object moves from as far as the real one) in the loss; 0 gives the loss of fit 14
+    #[arg(long, default_value_t = proprio_sim::calibrate::GAIN_WEIGHT, value_name = "W", value_parser = weight)]
+    pub gain_weight: f64,
     /// Steps replayed from each episode's start
     #[arg(long, default_value_t = 100, value_name = "N")]
     pub steps: usize,
@@ -115,6 +119,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         population: args.population,
         pose_weight: args.pose_weight,
         systematic_weight: args.systematic_weight,
+        gain_weight: args.gain_weight,
         seed: args.seed,
         replay: replay_opts.clone(),
         cache: Some(cache.clone()),
@@ -145,7 +150,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
          # command: {}\n\
          # data: {} ({} fit episodes of plans {}, {} per object; check: {} episodes of plans {})\n\
          # CMA-ES: {} generations, {} evaluations ({} from the cache), seed {}\n\
-         # loss on the fit episodes (mean capped NRMSE + drops; pose channels weighted {}, systematic error {}): {:.4} -> {:.4}\n\
+         # loss on the fit episodes (mean capped NRMSE + drops; pose channels weighted {}, systematic error {}, pose gain error {}): {:.4} -> {:.4}\n\
          # camera_mirror_x: loss {:.4} unmirrored, {:.4} mirrored -> {}\n\
          # check plans, median NRMSE before: {}\n\
          # check plans, median NRMSE after:  {}\n\
@@ -163,6 +168,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         args.seed,
         args.pose_weight,
         args.systematic_weight,
+        args.gain_weight,
         cal.loss_initial,
         cal.loss_fitted,
         cal.mirror_losses[0],

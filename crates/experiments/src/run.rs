@@ -254,7 +254,9 @@ fn hash_of(v: &impl Serialize) -> String {
 /// classifier's training changes what a unit computes, so that a rerun in an old folder starts
 /// afresh instead of mixing old results with new. 2: the simulator without friction in the
 /// position pass and the networks' delay augmentation (Dec 2026). 3: multibody finger joints.
-const CACHE_GENERATION: u32 = 3;
+/// 4: the simulator's configuration always in the tag (a new default hand, fit 15, gets its
+/// own cache without a bump).
+const CACHE_GENERATION: u32 = 4;
 
 impl Runner {
     pub fn new(opts: Options) -> Result<Runner> {
@@ -279,8 +281,8 @@ impl Runner {
             env!("CARGO_PKG_VERSION"),
             CACHE_GENERATION,
             openhand,
-            // The default configuration keeps the tags of earlier caches.
-            (opts.sim != proprio_sim::SimConfig::default()).then(|| hash_of(&opts.sim)),
+            // The hand simulated, default or not: a change of the default is a new cache.
+            hash_of(&opts.sim),
         ));
         let cache = opts
             .out

@@ -45,6 +45,12 @@ pub const RANGE_WEIGHT: f64 = 0.5;
 /// every replay of an object like noise, but a classifier trained on the replays carries that
 /// offset into every real episode (CALIBRATION.md, "Fidelity and transfer").
 pub const SYSTEMATIC_WEIGHT: f64 = 1.0;
+/// The pose gain error ([`gain_error`]) enters once, with this weight by default
+/// (`CalibrationOptions::gain_weight`): the NRMSE of a pose channel whose replay barely moves
+/// is about 1, which a replay that moves as far as the real object but a little out of step
+/// does not beat, so a loss without it lets the simulated fingers squeeze where the real ones
+/// move the object (fit 14; CALIBRATION.md, "The object must move").
+pub const GAIN_WEIGHT: f64 = 1.0;
 
 /// One fitted parameter: its key in the configuration (`section.name`) and its range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -169,9 +175,39 @@ pub fn overrides_toml(params: &[Parameter], values: &[f64], extra: &[(&str, Stri
 }
 
 /// The loss of a fidelity report (see the module documentation), every channel weighted alike,
-/// the systematic error at [`SYSTEMATIC_WEIGHT`].
+/// the systematic error at [`SYSTEMATIC_WEIGHT`], the pose gain error at [`GAIN_WEIGHT`].
 pub fn loss(report: &FidelityReport) -> f64 {
-    loss_weighted(report, 1.0) + SYSTEMATIC_WEIGHT * systematic_error(report)
+    CalibrationOptions::default().loss(report)
+}
+
+/// How far the replays' object moves from as far as the real one: per object and pose channel
+/// (x, y, yaw), |1 − the median over its pairs of the [`gain`](crate::fidelity::gain)|, capped
+/// at [`NRMSE_CAP`], averaged over the channels and then over the objects. 0: the replays move
+/// the object, in the real motion's direction, as far as the hand did.
+pub fn gain_error(report: &FidelityReport) -> f64 {
+    mean_over_channels_and_objects(report.per_object.values().map(|g| {
+        report
+            .channels
+            .iter()
+            .zip(&g.gain)
+            .filter(|(c, _)| POSE_CHANNELS.contains(&c.as_str()))
+            .filter_map(|(_, q)| q.map(|q| (1.0 - q.median).abs().min(NRMSE_CAP)))
+            .collect()
+    }))
+}
+
+/// The mean over the objects of each object's mean over its channels' values (objects with no
+/// value left out; 0 when none has one).
+fn mean_over_channels_and_objects(objects: impl Iterator<Item = Vec<f64>>) -> f64 {
+    let means: Vec<f64> = objects
+        .filter(|v| !v.is_empty())
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+        .collect();
+    if means.is_empty() {
+        0.0
+    } else {
+        means.iter().sum::<f64>() / means.len() as f64
+    }
 }
 
 /// The systematic part of a report's error, over the actuator channels (lag, load: what a
@@ -197,23 +233,13 @@ pub fn systematic_error(report: &FidelityReport) -> f64 {
             }
         }
     }
-    let objects: Vec<f64> = per_object
-        .values()
-        .filter_map(|acc| {
-            let v: Vec<f64> = acc
-                .iter()
-                .zip(&actuator)
-                .filter(|((_, n), a)| **a && *n > 0)
-                .map(|((total, n), _)| (total / *n as f64).abs().min(NRMSE_CAP))
-                .collect();
-            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-        })
-        .collect();
-    if objects.is_empty() {
-        0.0
-    } else {
-        objects.iter().sum::<f64>() / objects.len() as f64
-    }
+    mean_over_channels_and_objects(per_object.values().map(|acc| {
+        acc.iter()
+            .zip(&actuator)
+            .filter(|((_, n), a)| **a && *n > 0)
+            .map(|((total, n), _)| (total / *n as f64).abs().min(NRMSE_CAP))
+            .collect()
+    }))
 }
 
 /// The per-episode part of the loss, with the object's pose channels (`x`, `y`, `yaw`: truth,
@@ -482,13 +508,17 @@ pub struct CalibrationOptions {
     /// Weight of the [`systematic_error`] in the loss (default [`SYSTEMATIC_WEIGHT`]; 0: the
     /// loss of fits 1-13, per episode only).
     pub systematic_weight: f64,
+    /// Weight of the [`gain_error`] in the loss (default [`GAIN_WEIGHT`]; 0: the loss of fit 14).
+    pub gain_weight: f64,
 }
 
 impl CalibrationOptions {
     /// The loss these options minimise: [`loss_weighted`] plus the weighted
-    /// [`systematic_error`].
+    /// [`systematic_error`] and [`gain_error`].
     pub fn loss(&self, report: &FidelityReport) -> f64 {
-        loss_weighted(report, self.pose_weight) + self.systematic_weight * systematic_error(report)
+        loss_weighted(report, self.pose_weight)
+            + self.systematic_weight * systematic_error(report)
+            + self.gain_weight * gain_error(report)
     }
 }
 
@@ -503,6 +533,7 @@ impl Default for CalibrationOptions {
             cache: None,
             pose_weight: 1.0,
             systematic_weight: SYSTEMATIC_WEIGHT,
+            gain_weight: GAIN_WEIGHT,
         }
     }
 }
@@ -609,7 +640,12 @@ fn setup_fingerprint(base: &SimConfig, real: &Dataset, opts: &CalibrationOptions
         } else {
             format!("pose_weight={}", opts.pose_weight)
         }
-        + &format!("systematic_weight={}", opts.systematic_weight);
+        + &format!("systematic_weight={}", opts.systematic_weight)
+        + &if opts.gain_weight == 0.0 {
+            String::new()
+        } else {
+            format!("gain_weight={}", opts.gain_weight)
+        };
     // FNV-1a, 64 bits: stable across runs and platforms (std's hasher is not)
     let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
@@ -986,6 +1022,7 @@ mod tests {
             include_str!("../config/fitted-openhand-fit1.toml"),
             include_str!("../config/fitted-openhand-fit5.toml"),
             include_str!("../config/fitted-openhand-fit14.toml"),
+            include_str!("../config/fitted-openhand-fit15.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
@@ -993,6 +1030,17 @@ mod tests {
                 assert!((p.lo..=p.hi).contains(&v), "{}: {v}", p.key);
             }
         }
+    }
+
+    /// The default hand is fit 15, value for value: the file that says how it was fitted and
+    /// the defaults cannot drift apart.
+    #[test]
+    fn the_default_hand_is_fit_15() {
+        let fit =
+            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit15.toml"))
+                .unwrap();
+        assert_eq!(fit, SimConfig::default());
+        assert_ne!(fit, SimConfig::unfitted("").unwrap());
     }
 
     #[test]

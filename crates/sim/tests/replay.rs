@@ -470,23 +470,27 @@ fn the_travel_of_a_position_unit_is_read_from_the_positions_quantum() {
     let real = recording();
     let got = normalized_travel_from_quantum(real, &ReplayColumns::openhand(), 4096, 100).unwrap();
     assert_eq!(got, Some(0.75));
-    assert_ne!(SimConfig::default().actuator.normalized_travel, 0.75);
-    let fit14 =
-        SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit14.toml"))
+    // the default carries the measured travel since fit 15 (fit 10 had the Model O's 0.7)
+    assert_eq!(SimConfig::default().actuator.normalized_travel, 0.75);
+    let fit10 =
+        SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit10.toml"))
             .unwrap();
-    assert_eq!(fit14.actuator.normalized_travel, 0.75);
+    assert_eq!(fit10.actuator.normalized_travel, 0.7);
 }
 
 #[test]
 fn the_pose_weight_scales_the_pose_channels_in_the_loss() {
     use proprio_sim::calibrate::{
-        loss, loss_weighted, systematic_error, NRMSE_CAP, POSE_CHANNELS, SYSTEMATIC_WEIGHT,
+        gain_error, loss, loss_weighted, systematic_error, GAIN_WEIGHT, NRMSE_CAP, POSE_CHANNELS,
+        SYSTEMATIC_WEIGHT,
     };
     let (real, sim, cols) = tiny_pair();
     let r = fidelity(&real, &sim, &cols, 100).unwrap();
     assert_eq!(
         loss(&r),
-        loss_weighted(&r, 1.0) + SYSTEMATIC_WEIGHT * systematic_error(&r)
+        loss_weighted(&r, 1.0)
+            + SYSTEMATIC_WEIGHT * systematic_error(&r)
+            + GAIN_WEIGHT * gain_error(&r)
     );
     // per pair, the loss's mean NRMSE becomes the weighted mean; the other terms stay
     let means = |w: f64| {
@@ -542,6 +546,38 @@ fn the_pose_weight_scales_the_pose_channels_in_the_loss() {
     let expect = per_object.iter().sum::<f64>() / per_object.len() as f64;
     assert!((systematic_error(&r) - expect).abs() < 1e-12);
     assert!(expect > 0.0);
+    // the pose gain error, by hand: per object and pose channel |1 − the median gain of its
+    // pairs| (numpy's median: the mean of the middle two of an even count)
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        }
+    };
+    let mut per_object = Vec::new();
+    for o in &objects {
+        let pairs: Vec<_> = r.pairs.iter().filter(|p| p.object == *o).collect();
+        let mut chans = Vec::new();
+        for c in 0..r.channels.len() {
+            if !POSE_CHANNELS.contains(&r.channels[c].as_str()) {
+                continue;
+            }
+            let g: Vec<f64> = pairs.iter().filter_map(|p| p.gain[c]).collect();
+            if !g.is_empty() {
+                chans.push((1.0 - median(g)).abs().min(NRMSE_CAP));
+            }
+        }
+        per_object.push(chans.iter().sum::<f64>() / chans.len() as f64);
+    }
+    let expect = per_object.iter().sum::<f64>() / per_object.len() as f64;
+    assert!((gain_error(&r) - expect).abs() < 1e-12);
+    assert!(
+        expect > 0.0,
+        "the tiny pair's replayed pose does not move as the real one"
+    );
 }
 
 #[test]
