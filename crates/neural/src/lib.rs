@@ -15,6 +15,8 @@
 //! See the crate README for how the paper's architectures were read, the learning-rate
 //! schedule and benchmarks.
 
+#[doc(hidden)]
+pub mod lstm;
 mod model;
 mod nets;
 mod params;

@@ -3,7 +3,7 @@
 //! generators are process-global, which would make concurrent fits irreproducible).
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
-use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::activation::relu;
 #[cfg(test)]
 use burn::tensor::module::conv1d;
 #[cfg(test)]
@@ -234,39 +234,16 @@ impl LstmLayer {
     }
 
     /// Per-step inputs `[b, c]` to per-step hidden states `[b, h]` (only the last one when
-    /// `last_only`). Steps stay separate tensors: slicing one `[b, t, ·]` tensor per step
-    /// would cost a full-size zero tensor per step in the backward pass.
-    fn forward(&self, xs: Vec<Tensor<2>>, last_only: bool) -> Vec<Tensor<2>> {
-        let h = self.hidden;
-        let (wx, wh) = (self.wx.val(), self.wh.val());
-        let bias = self.b.val().unsqueeze::<2>();
-        let mut hs: Option<Tensor<2>> = None;
-        let mut cs: Option<Tensor<2>> = None;
-        let mut outs = Vec::with_capacity(if last_only { 1 } else { xs.len() });
-        for x in xs {
-            let mut g = x.matmul(wx.clone()) + bias.clone();
-            if let Some(hp) = &hs {
-                g = g + hp.clone().matmul(wh.clone());
-            }
-            let sig = sigmoid(g.clone().narrow(1, 0, 3 * h));
-            let cand = tanh(g.narrow(1, 3 * h, h));
-            let i = sig.clone().narrow(1, 0, h);
-            let o = sig.clone().narrow(1, 2 * h, h);
-            let c_new = match cs {
-                Some(cp) => sig.narrow(1, h, h) * cp + i * cand,
-                None => i * cand,
-            };
-            let h_new = o * tanh(c_new.clone());
-            if !last_only {
-                outs.push(h_new.clone());
-            }
-            cs = Some(c_new);
-            hs = Some(h_new);
-        }
-        if last_only {
-            outs.push(hs.expect("window of at least one step"));
-        }
-        outs
+    /// `last_only`), from burn's tensor operations step by step: the layer on backends where
+    /// the fused layer (`crate::lstm`) does not run, and the reference of its tests.
+    fn forward_steps(&self, xs: Vec<Tensor<2>>, last_only: bool) -> Vec<Tensor<2>> {
+        crate::lstm::reference_steps(xs, self.wx.val(), self.wh.val(), self.b.val(), last_only)
+    }
+
+    /// The fused layer (`crate::lstm::fused`): `[b, t, c]` → `[b, t, h]` (`[b, 1, h]` when
+    /// `last_only`); `None` on backends it does not run on.
+    fn forward_fused(&self, x: Tensor<3>, last_only: bool) -> Option<Tensor<3>> {
+        crate::lstm::fused(x, self.wx.val(), self.wh.val(), self.b.val(), last_only)
     }
 }
 
@@ -289,12 +266,30 @@ impl LstmNet {
     }
 }
 
-impl Net for LstmNet {
-    fn forward(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>) -> Tensor<2> {
+impl LstmNet {
+    /// Logits from windows `[b, t, c]`, on fused layers (`fused`, where `crate::lstm::fused`
+    /// runs) or step by step from burn's tensor operations; the dropout masks are drawn in the
+    /// same order either way.
+    fn forward_with(&self, x: Tensor<3>, mut drop: Option<&mut Dropper>, fused: bool) -> Tensor<2> {
         let n = self.layers.len();
         let [b, t, c] = x.dims();
         // Keras' LSTM `dropout`: one mask per sequence on each layer's inputs.
         let x = drop_opt(&mut drop, x, [b, 1, c]);
+        if fused && n > 0 {
+            // Fused layers (flex): one operation per layer, `[b, t, ·]` between them.
+            let mut x = x;
+            for (k, layer) in self.layers.iter().enumerate() {
+                if k > 0 {
+                    let width = x.dims()[2];
+                    x = drop_opt(&mut drop, x, [b, 1, width]);
+                }
+                x = layer
+                    .forward_fused(x, k + 1 == n)
+                    .expect("fused LSTM on the backend it was checked for");
+            }
+            let [_, _, h] = x.dims();
+            return self.head.forward(x.reshape([b, h]));
+        }
         let mut xs: Vec<Tensor<2>> = (0..t)
             .map(|s| x.clone().narrow(1, s, 1).reshape([b, c]))
             .collect();
@@ -307,9 +302,16 @@ impl Net for LstmNet {
                     xs = xs.into_iter().map(|x| x * mask.clone()).collect();
                 }
             }
-            xs = layer.forward(xs, k + 1 == n);
+            xs = layer.forward_steps(xs, k + 1 == n);
         }
         self.head.forward(xs.pop().expect("last hidden state"))
+    }
+}
+
+impl Net for LstmNet {
+    fn forward(&self, x: Tensor<3>, drop: Option<&mut Dropper>) -> Tensor<2> {
+        let fused = crate::lstm::supported(&x);
+        self.forward_with(x, drop, fused)
     }
     fn l1(&self, scope: L1Scope) -> Tensor<1> {
         let mut s = self.head.l1();
@@ -659,6 +661,89 @@ mod tests {
         };
         assert_eq!(perturb(40 - 29 - 1), full);
         assert_ne!(perturb(40 - 29), full);
+    }
+
+    /// The LSTM network on fused layers gives the logits of the step-by-step network, at
+    /// inference and in training with dropout (the same masks, drawn in the same order), and
+    /// the same gradients for every parameter: the same model, whichever path runs it.
+    #[test]
+    fn fused_lstm_net_equals_the_step_by_step_net() {
+        let arch = Arch {
+            network: Network::Lstm,
+            w: 12,
+            c: 3,
+            n_classes: 4,
+            layers: vec![6, 5, 4],
+            dilations: Vec::new(),
+            kernel_size: 0,
+        };
+        let (b, w, c) = (19, arch.w, arch.c);
+        let vec2 = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().unwrap();
+        let close = |p: &[f32], q: &[f32], what: &str| {
+            assert_eq!(p.len(), q.len());
+            for (x, y) in p.iter().zip(q) {
+                assert!((x - y).abs() <= 1e-5, "{what}: {x} vs {y}");
+            }
+        };
+        // Inference (flex without autodiff).
+        let dev = Device::flex();
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(2),
+            hidden: WeightInit::GlorotUniform,
+        };
+        let net = LstmNet::new(&arch, &mut init, &dev);
+        let x = Tensor::<3>::from_data(TensorData::new(rand_vec(b * w * c, 5), [b, w, c]), &dev);
+        assert!(crate::lstm::supported(&x));
+        let fused = vec2(net.forward_with(x.clone(), None, true));
+        let steps = vec2(net.forward_with(x, None, false));
+        close(&fused, &steps, "inference logits");
+        // Training: dropout on, gradients of every parameter.
+        let dev = Device::flex().autodiff();
+        let mut init = Init {
+            rng: ChaCha8Rng::seed_from_u64(2),
+            hidden: WeightInit::GlorotUniform,
+        };
+        let net = LstmNet::new(&arch, &mut init, &dev);
+        let x = Tensor::<3>::from_data(TensorData::new(rand_vec(b * w * c, 5), [b, w, c]), &dev);
+        let g = Tensor::<2>::from_data(TensorData::new(rand_vec(b * 4, 6), [b, 4]), &dev);
+        let run = |fused: bool| {
+            let mut drop = Dropper {
+                rng: ChaCha8Rng::seed_from_u64(1),
+                p: 0.3,
+            };
+            let logits = net.forward_with(x.clone(), Some(&mut drop), fused);
+            let grads = (logits.clone() * g.clone()).sum().backward();
+            let mut out = vec![vec2(logits)];
+            let grad2 = |p: &Param<Tensor<2>>| {
+                p.val()
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .unwrap()
+            };
+            let grad1 = |p: &Param<Tensor<1>>| {
+                p.val()
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .unwrap()
+            };
+            for l in &net.layers {
+                out.extend([grad2(&l.wx), grad2(&l.wh), grad1(&l.b)]);
+            }
+            out.extend([grad2(&net.head.w), grad1(&net.head.b)]);
+            out
+        };
+        let (fused, steps) = (run(true), run(false));
+        for (k, (p, q)) in fused.iter().zip(&steps).enumerate() {
+            close(
+                p,
+                q,
+                &format!("training output {k} (logits, then gradients)"),
+            );
+        }
     }
 
     /// He-normal kernels: zero mean, deviation `sqrt(2 / fan_in)`, nothing beyond the
