@@ -9,6 +9,7 @@ latency (batch 1, torch.set_num_threads(1), median).
 
     python3 bench/pytorch_networks.py            # table
     python3 bench/pytorch_networks.py --json     # one JSON object per network (read by the Rust bench)
+    python3 bench/pytorch_networks.py --device cuda   # on the GPU (bench/gpu.sh)
 """
 import argparse
 import json
@@ -54,7 +55,7 @@ class Lstm(nn.Module):
         h = x
         for l in self.layers:
             if self.training and self.p > 0:  # one mask per sequence, as in crates/neural
-                mask = torch.bernoulli(torch.full((h.shape[0], 1, h.shape[2]), 1 - self.p)) / (1 - self.p)
+                mask = torch.bernoulli(torch.full((h.shape[0], 1, h.shape[2]), 1 - self.p, device=h.device)) / (1 - self.p)
                 h = h * mask
             h, _ = l(h)
         return self.head(h[:, -1])
@@ -108,32 +109,40 @@ class Tcn(nn.Module):
 NETS = {"fcnn": (Fcnn, 1e-3), "lstm": (Lstm, 1e-3), "tcn": (Tcn, 1e-4)}
 
 
-def bench(name, n, epochs, batch, reps):
+def sync(device):
+    # CUDA runs asynchronously: a timer must wait for the queued work.
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def bench(name, n, epochs, batch, reps, device=torch.device("cpu")):
     torch.manual_seed(1)
     cls, lr = NETS[name]
-    model = cls()
-    x = torch.rand(n, W, C) * 2 - 1
-    y = torch.arange(n) % M
+    model = cls().to(device)
+    x = (torch.rand(n, W, C) * 2 - 1).to(device)
+    y = (torch.arange(n) % M).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=lr, eps=1e-7)
 
     def epoch():
         model.train()
-        perm = torch.randperm(n)
+        perm = torch.randperm(n, device=device)
         for i in range(0, n, batch):
             idx = perm[i:i + batch]
             # Time-shift augmentation, as crates/neural's default: each window rotated in
             # time by its own random number of steps.
-            k = torch.randint(0, W, (len(idx), 1))
-            xb = x[idx[:, None], (torch.arange(W)[None, :] + k) % W]
+            k = torch.randint(0, W, (len(idx), 1), device=device)
+            xb = x[idx[:, None], (torch.arange(W, device=device)[None, :] + k) % W]
             opt.zero_grad()
             loss = F.cross_entropy(model(xb), y[idx]) + model.l1 * model.penalty()
             loss.backward()
             opt.step()
 
     epoch()  # warm-up
+    sync(device)
     t0 = time.perf_counter()
     for _ in range(epochs):
         epoch()
+    sync(device)
     train_wps = epochs * n / (time.perf_counter() - t0)
 
     model.eval()
@@ -161,13 +170,18 @@ def main():
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--reps", type=int, default=200)
     ap.add_argument("--only", choices=list(NETS), action="append")
+    ap.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     a = ap.parse_args()
+    device = torch.device(a.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise SystemExit(f"--device {a.device}: this torch {torch.__version__} sees no CUDA device")
     if not a.json:
-        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+        name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
+        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {a.device} ({name})")
         print("| network | train (windows/s) | latency (ms) |")
         print("|---|---:|---:|")
     for name in a.only or NETS:
-        wps, lat = bench(name, a.windows, a.epochs, a.batch, a.reps)
+        wps, lat = bench(name, a.windows, a.epochs, a.batch, a.reps, device)
         if a.json:
             print(json.dumps({"network": name, "train_wps": wps, "latency_ms": lat}), flush=True)
         else:

@@ -7,7 +7,10 @@
 //! `cargo bench -p proprio-neural --bench networks`
 //! Environment: `PROPRIO_BENCH_WINDOWS` (training windows, default 256),
 //! `PROPRIO_BENCH_EPOCHS` (timed epochs, default 2), `PROPRIO_BENCH_REPS` (latency runs, 200),
-//! `PROPRIO_BENCH_NETS` (e.g. `tcn,lstm`; default all three).
+//! `PROPRIO_BENCH_NETS` (e.g. `tcn,lstm`; default all three), `PROPRIO_BENCH_DEVICE` (`cpu`,
+//! the default, or `vulkan[:N]` with `--features vulkan`: training and latency on that device;
+//! `PROPRIO_BENCH_TORCH_DEVICE`, e.g. `cuda`, is PyTorch's, default `cpu`). `bench/gpu.sh` runs
+//! both on a GPU.
 
 use std::collections::HashMap;
 use std::process::Command;
@@ -15,7 +18,7 @@ use std::time::Instant;
 
 use proprio_data::Windows;
 use proprio_models::{Classifier, TrainingSet};
-use proprio_neural::{Network, NeuralParams};
+use proprio_neural::{Device, Network, NeuralParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -50,8 +53,9 @@ struct Row {
     latency_min_ms: f64,
 }
 
-fn bench(network: Network, windows: &Windows, epochs: usize, reps: usize) -> Row {
+fn bench(network: Network, windows: &Windows, epochs: usize, reps: usize, device: Device) -> Row {
     let p = NeuralParams::new(network)
+        .device(device)
         .batch_size(BATCH)
         .val_fraction(0.0)
         .patience(1000)
@@ -107,13 +111,17 @@ fn pytorch(n: usize, epochs: usize, reps: usize) -> Option<HashMap<String, (f64,
         return None;
     }
     let python = std::env::var("PROPRIO_PYTHON").unwrap_or_else(|_| "python3".into());
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../bench/pytorch_networks.py"
-    );
+    // a binary built on another machine finds the script through PROPRIO_BENCH_TORCH_SCRIPT
+    let script = std::env::var("PROPRIO_BENCH_TORCH_SCRIPT").unwrap_or_else(|_| {
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../bench/pytorch_networks.py"
+        )
+        .into()
+    });
     let out = Command::new(&python)
         .args([
-            script,
+            script.as_str(),
             "--json",
             "--windows",
             &n.to_string(),
@@ -121,6 +129,10 @@ fn pytorch(n: usize, epochs: usize, reps: usize) -> Option<HashMap<String, (f64,
             &epochs.to_string(),
         ])
         .args(["--reps", &reps.to_string(), "--batch", &BATCH.to_string()])
+        .args([
+            "--device",
+            &std::env::var("PROPRIO_BENCH_TORCH_DEVICE").unwrap_or_else(|_| "cpu".into()),
+        ])
         .output()
         .ok()?;
     if !out.status.success() {
@@ -158,9 +170,13 @@ fn main() {
     let reps = env("PROPRIO_BENCH_REPS", 200);
     let windows = data(n);
     let threads = rayon::current_num_threads();
+    let device: Device = std::env::var("PROPRIO_BENCH_DEVICE")
+        .unwrap_or_else(|_| "cpu".into())
+        .parse()
+        .expect("PROPRIO_BENCH_DEVICE: cpu, vulkan or vulkan:N");
     println!(
         "windows {W}x{C}, {M} classes, batch {BATCH}, {n} training windows x {epochs} epochs, \
-         {threads} training threads; latency: batch 1, 1 thread, median of {reps}"
+         {threads} training threads, device {device}; latency: batch 1, 1 thread, median of {reps}"
     );
     let nets: Vec<Network> = match std::env::var("PROPRIO_BENCH_NETS") {
         Ok(s) => s
@@ -171,7 +187,7 @@ fn main() {
     };
     let rows: Vec<(Network, Row)> = nets
         .into_iter()
-        .map(|net| (net, bench(net, &windows, epochs, reps)))
+        .map(|net| (net, bench(net, &windows, epochs, reps, device)))
         .collect();
     let torch = pytorch(n, epochs, reps);
     println!(

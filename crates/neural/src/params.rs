@@ -68,7 +68,7 @@ pub enum Device {
 
 impl Device {
     /// Whether this build can train on Vulkan devices.
-    pub const VULKAN_AVAILABLE: bool = cfg!(feature = "vulkan");
+    pub const VULKAN_AVAILABLE: bool = cfg!(any(feature = "vulkan", feature = "wgpu"));
 
     fn check(&self) -> Result<(), ModelError> {
         match self {
@@ -86,11 +86,18 @@ impl Device {
         burn::tensor::Device::enumerate(burn::tensor::DeviceType::Vulkan).to_vec()
     }
 
+    /// The wgpu adapters (the `wgpu` feature without `vulkan`: WGSL kernels) on the graphics
+    /// API wgpu picks, Vulkan first on Linux, in the order `vulkan:N` counts them.
+    #[cfg(all(feature = "wgpu", not(feature = "vulkan")))]
+    pub fn vulkan_devices() -> Vec<burn::tensor::Device> {
+        burn::tensor::Device::enumerate(burn::tensor::DeviceType::Wgpu).to_vec()
+    }
+
     /// The burn device (autodiff not enabled).
     pub(crate) fn burn(&self) -> Result<burn::tensor::Device, ModelError> {
         match *self {
             Device::Cpu => Ok(burn::tensor::Device::flex()),
-            #[cfg(feature = "vulkan")]
+            #[cfg(any(feature = "vulkan", feature = "wgpu"))]
             Device::Vulkan(i) => {
                 let found = Self::vulkan_devices();
                 let n = found.len();
@@ -107,7 +114,7 @@ impl Device {
                     ))
                 })
             }
-            #[cfg(not(feature = "vulkan"))]
+            #[cfg(not(any(feature = "vulkan", feature = "wgpu")))]
             Device::Vulkan(_) => Err(no_vulkan()),
         }
     }
@@ -115,8 +122,9 @@ impl Device {
 
 fn no_vulkan() -> ModelError {
     ModelError::InvalidParams(
-        "device: Vulkan requested, but proprio-neural was built without its `vulkan` feature \
-         (rebuild with `--features vulkan`, or `--features proprio-neural/vulkan`)"
+        "device: Vulkan requested, but proprio-neural was built without its `vulkan` or `wgpu` \
+         feature (rebuild with `--features vulkan` or `--features wgpu`, or \
+         `--features proprio-neural/wgpu`)"
             .into(),
     )
 }
