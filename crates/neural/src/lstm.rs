@@ -76,15 +76,8 @@ pub fn fused(
         let whp = wh.try_into_primitive::<Flex>().ok()?;
         let bp = b.try_into_primitive::<Flex>().ok()?;
         let dims = Dims::of(&xp, &whp, last_only);
-        let (out, _) = forward(
-            &f32s(&xp),
-            &f32s(&wxp),
-            &f32s(&whp),
-            &f32s(&bp),
-            dims,
-            false,
-        );
-        return Some(Tensor::from_primitive::<Flex>(dims.output(out)));
+        let out = forward_untracked(&xp, &wxp, &whp, &bp, dims);
+        return Some(Tensor::from_primitive::<Flex>(out));
     }
     let xa = x.try_into_primitive::<Ad>().ok()?;
     let wxa = wx.try_into_primitive::<Ad>().ok()?;
@@ -114,19 +107,21 @@ pub fn fused(
             });
             prep.finish(state, dims.output(out))
         }
-        OpsKind::UnTracked(prep) => {
-            let (out, _) = forward(
-                &f32s(&xp),
-                &f32s(&wxp),
-                &f32s(&whp),
-                &f32s(&bp),
-                dims,
-                false,
-            );
-            prep.finish(dims.output(out))
-        }
+        OpsKind::UnTracked(prep) => prep.finish(forward_untracked(&xp, &wxp, &whp, &bp, dims)),
     };
     Some(Tensor::from_primitive::<Ad>(out))
+}
+
+/// The layer's output, nothing saved for a backward pass.
+fn forward_untracked(
+    x: &FlexTensor,
+    wx: &FlexTensor,
+    wh: &FlexTensor,
+    b: &FlexTensor,
+    dims: Dims,
+) -> FlexTensor {
+    let (out, _) = forward(&f32s(x), &f32s(wx), &f32s(wh), &f32s(b), dims, false);
+    dims.output(out)
 }
 
 /// The same layer from burn's tensor operations, step by step (the reference of the tests,

@@ -65,7 +65,7 @@ impl NeuralClassifier {
     /// The same classifier with its inference copy of the network on `device` (the weights,
     /// kept on the host, are unchanged, and so are `to_bytes`); `Device::Cpu` is where
     /// fitting and decoding put it. Inference then runs through the same code on that
-    /// device: with the `vulkan` feature, `on_device(Device::Vulkan(0))` predicts on the GPU.
+    /// device: with the `vulkan` or `wgpu` feature, `on_device(Device::Vulkan(0))` predicts on the GPU.
     /// Fails as training there would (feature off, no such device).
     pub fn on_device(self, device: crate::Device) -> Result<Self, ModelError> {
         let dev = device.burn()?;

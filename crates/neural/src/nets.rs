@@ -714,22 +714,19 @@ mod tests {
             let logits = net.forward_with(x.clone(), Some(&mut drop), fused);
             let grads = (logits.clone() * g.clone()).sum().backward();
             let mut out = vec![vec2(logits)];
-            let grad2 = |p: &Param<Tensor<2>>| {
+            fn grad<const D: usize>(
+                p: &Param<Tensor<D>>,
+                grads: &burn::tensor::Gradients,
+            ) -> Vec<f32> {
                 p.val()
-                    .grad(&grads)
+                    .grad(grads)
                     .unwrap()
                     .into_data()
                     .try_into_vec::<f32>()
                     .unwrap()
-            };
-            let grad1 = |p: &Param<Tensor<1>>| {
-                p.val()
-                    .grad(&grads)
-                    .unwrap()
-                    .into_data()
-                    .try_into_vec::<f32>()
-                    .unwrap()
-            };
+            }
+            let grad2 = |p: &Param<Tensor<2>>| grad(p, &grads);
+            let grad1 = |p: &Param<Tensor<1>>| grad(p, &grads);
             for l in &net.layers {
                 out.extend([grad2(&l.wx), grad2(&l.wh), grad1(&l.b)]);
             }

@@ -80,7 +80,7 @@ impl Device {
 
     /// The Vulkan adapters this machine offers, in the order `vulkan:N` counts them (discrete
     /// GPUs, integrated, virtual, CPU). Empty where no Vulkan driver (or no `libvulkan.so.1`)
-    /// is installed. Needs the `vulkan` feature.
+    /// is installed. Needs the `vulkan` or the `wgpu` feature.
     #[cfg(feature = "vulkan")]
     pub fn vulkan_devices() -> Vec<burn::tensor::Device> {
         burn::tensor::Device::enumerate(burn::tensor::DeviceType::Vulkan).to_vec()
@@ -140,8 +140,8 @@ impl fmt::Display for Device {
 
 impl FromStr for Device {
     type Err = ModelError;
-    /// `cpu`, `vulkan` (device 0) or `vulkan:N`; Vulkan is refused when the `vulkan` feature
-    /// is off. `cuda` is refused with a pointer to `vulkan` (README, "Backends").
+    /// `cpu`, `vulkan` (device 0) or `vulkan:N`; Vulkan is refused when the `vulkan` and `wgpu` features
+    /// are off. `cuda` is refused with a pointer to `vulkan` (README, "Backends").
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let s = s.trim().to_ascii_lowercase();
         let dev = if s == "cpu" {

@@ -314,7 +314,10 @@ fn bad_parameters_are_named() {
         assert_eq!(Device::from_str(" Vulkan ").unwrap(), Device::Vulkan(0));
     } else {
         let e = Device::from_str("vulkan").unwrap_err().to_string();
-        assert!(e.contains("`vulkan` feature"), "{e}");
+        assert!(
+            e.contains("`vulkan`") && e.contains("`wgpu`") && e.contains("feature"),
+            "{e}"
+        );
         named(t().device(Device::Vulkan(0)), "device");
     }
 }
