@@ -102,14 +102,21 @@ fn train_eval_json_and_recognize() {
         serde_json::from_str(stdout(&o).trim()).unwrap()
     };
     assert_eq!(eval_k("21")["episodes"], j["episodes"]);
-    let o = run(&[
-        "recognize",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        test.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    // `recognize` of the model on the test file, with more flags; it must succeed
+    let recognize = |extra: &[&str]| {
+        let mut args = vec![
+            "recognize",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            test.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    let o = recognize(&[]);
     let firsts: Vec<(String, String)> = stdout(&o)
         .lines()
         .skip(1)
@@ -131,33 +138,14 @@ fn train_eval_json_and_recognize() {
         "{one} {firsts:?}"
     );
 
-    let o = run(&[
-        "recognize",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        test.to_str().unwrap(),
-        "--episode",
-        "wide1",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = recognize(&["--episode", "wide1"]);
     let lines: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
     assert_eq!(lines[0], "episode,step,predicted,certainty,calibrated");
     assert_eq!(lines.len(), 1 + 21, "one line per step from step w-1 on");
     assert!(lines[1].starts_with("wide1,19,"));
 
     // --probabilities: the same lines with one column per class, the window's probabilities
-    let o = run(&[
-        "recognize",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        test.to_str().unwrap(),
-        "--episode",
-        "wide1",
-        "--probabilities",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = recognize(&["--episode", "wide1", "--probabilities"]);
     let with: Vec<String> = stdout(&o).lines().map(str::to_string).collect();
     assert!(
         with[0].starts_with("episode,step,predicted,certainty,calibrated,p_"),
