@@ -260,19 +260,7 @@ fn block_matvec(a: &[f64], n: usize, k0: usize, v: &[f64]) -> Vec<f64> {
 /// threads).
 fn sym_matvec_lower(a: &[f64], n: usize, k0: usize, v: &[f64]) -> Vec<f64> {
     let m = v.len();
-    let rows_of = |r0: usize, r1: usize, y: &mut [f64]| {
-        for r in r0..r1 {
-            let row = &a[(k0 + r) * n + k0..(k0 + r) * n + k0 + r + 1];
-            let vr = v[r];
-            let (low, diag) = row.split_at(r);
-            let mut acc = diag[0] * vr;
-            acc += dot(low, &v[..r]);
-            for (yj, &x) in y[..r].iter_mut().zip(low) {
-                *yj += x * vr;
-            }
-            y[r] += acc;
-        }
-    };
+    let rows_of = |r0: usize, r1: usize, y: &mut [f64]| sym_rows(a, n, k0, v, r0, r1, y);
     if m < PARALLEL_ROWS {
         let mut y = vec![0.0; m];
         rows_of(0, m, &mut y);
@@ -299,6 +287,89 @@ fn sym_matvec_lower(a: &[f64], n: usize, k0: usize, v: &[f64]) -> Vec<f64> {
         }
     }
     y
+}
+
+/// Rows `r0..r1` of [`sym_matvec_lower`] into `y` (at least `r1` long), in AVX2 where the
+/// processor has it (the same operations in wider registers: the same numbers).
+fn sym_rows(a: &[f64], n: usize, k0: usize, v: &[f64], r0: usize, r1: usize, y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2.
+        return unsafe { sym_rows_avx2(a, n, k0, v, r0, r1, y) };
+    }
+    sym_rows_any(a, n, k0, v, r0, r1, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sym_rows_avx2(
+    a: &[f64],
+    n: usize,
+    k0: usize,
+    v: &[f64],
+    r0: usize,
+    r1: usize,
+    y: &mut [f64],
+) {
+    sym_rows_any(a, n, k0, v, r0, r1, y)
+}
+
+/// Four rows at a time: over their common columns `..r` one pass reads `v` and `y` once for
+/// four rows (the product is bound by memory traffic, not arithmetic), in four lanes.
+#[inline(always)]
+fn sym_rows_any(a: &[f64], n: usize, k0: usize, v: &[f64], r0: usize, r1: usize, y: &mut [f64]) {
+    let row = |r: usize| &a[(k0 + r) * n + k0..(k0 + r) * n + k0 + r + 1];
+    let mut r = r0;
+    while r + 4 <= r1 {
+        let rows = [row(r), row(r + 1), row(r + 2), row(r + 3)];
+        let vr = [v[r], v[r + 1], v[r + 2], v[r + 3]];
+        let mut acc = [[0.0f64; 4]; 4];
+        let full = r / 4 * 4;
+        let lanes = |x: &[f64], j: usize| -> [f64; 4] { [x[j], x[j + 1], x[j + 2], x[j + 3]] };
+        for j in (0..full).step_by(4) {
+            let vj = lanes(v, j);
+            let x = [
+                lanes(rows[0], j),
+                lanes(rows[1], j),
+                lanes(rows[2], j),
+                lanes(rows[3], j),
+            ];
+            let yj = &mut y[j..j + 4];
+            for l in 0..4 {
+                for q in 0..4 {
+                    acc[q][l] += x[q][l] * vj[l];
+                }
+                yj[l] += (x[0][l] * vr[0] + x[1][l] * vr[1]) + (x[2][l] * vr[2] + x[3][l] * vr[3]);
+            }
+        }
+        let mut sums = [0.0f64; 4];
+        for q in 0..4 {
+            sums[q] = (acc[q][0] + acc[q][1]) + (acc[q][2] + acc[q][3]);
+        }
+        // The columns past the common lanes, then each row's own triangle and diagonal.
+        for q in 0..4 {
+            let rq = r + q;
+            for j in full..rq {
+                sums[q] += rows[q][j] * v[j];
+                y[j] += rows[q][j] * vr[q];
+            }
+            sums[q] += rows[q][rq] * vr[q];
+        }
+        for q in 0..4 {
+            y[r + q] += sums[q];
+        }
+        r += 4;
+    }
+    for r in r..r1 {
+        let (low, diag) = row(r).split_at(r);
+        let vr = v[r];
+        let mut acc = diag[0] * vr;
+        acc += dot(low, &v[..r]);
+        for (yj, &x) in y[..r].iter_mut().zip(low) {
+            *yj += x * vr;
+        }
+        y[r] += acc;
+    }
 }
 
 /// A symmetric tridiagonal matrix and the orthogonal `Q` of `A = Q T Qᵀ`.
@@ -443,19 +514,26 @@ pub(crate) fn tridiagonalize(mut a: Vec<f64>, m: usize) -> Tridiagonal {
         let t0 = j0 + nb;
         let mt = m - t0;
         if mt > 0 {
-            let pack = |vecs: &[Vec<f64>]| -> Vec<f64> {
-                let mut out = vec![0.0; mt * nb];
-                for (c, x) in vecs.iter().enumerate() {
+            let pack = |first: &[Vec<f64>], second: &[Vec<f64>]| -> Vec<f64> {
+                let cols = first.len() + second.len();
+                let mut out = vec![0.0; mt * cols];
+                for (c, x) in first.iter().chain(second).enumerate() {
                     for row in 0..mt {
-                        out[row * nb + c] = x[t0 + row];
+                        out[row * cols + c] = x[t0 + row];
                     }
                 }
                 out
             };
-            let (pv, pw) = (pack(&vv), pack(&ww));
+            // One product of inner size 2 nb: [V W] [W V]ᵀ = V Wᵀ + W Vᵀ.
+            let (vw, wv) = (pack(&vv, &ww), pack(&ww, &vv));
             let dst = &mut a[t0 * m + t0..];
-            matmul_sub_into(dst, m, View::new(&pv, mt, nb), View::new(&pw, mt, nb).t());
-            matmul_sub_into(dst, m, View::new(&pw, mt, nb), View::new(&pv, mt, nb).t());
+            matmul_sub_into(
+                dst,
+                m,
+                View::new(&vw, mt, 2 * nb),
+                View::new(&wv, mt, 2 * nb).t(),
+                true,
+            );
         }
         j0 += nb;
     }
@@ -600,13 +678,16 @@ fn accumulate_q(vs: &[(Vec<f64>, f64)], m: usize) -> Vec<f64> {
             rs: m,
             cs: 1,
         };
-        let w = matmul(View::new(&v, mb, nb).t(), sub);
-        let tw = matmul(View::new(&tm, nb, nb), View::new(&w, nb, mb));
+        // Transposed (`Q_subᵀ V`, `mb × nb`) so that the product splits into blocks of its
+        // `mb` rows on rayon: `Vᵀ Q_sub` has only `nb` rows, one block, one core.
+        let wt = matmul(sub.t(), View::new(&v, mb, nb));
+        let twt = matmul(View::new(&wt, mb, nb), View::new(&tm, nb, nb).t());
         matmul_sub_into(
             &mut q[k0 * m + k0..],
             m,
             View::new(&v, mb, nb),
-            View::new(&tw, nb, mb),
+            View::new(&twt, mb, nb).t(),
+            false,
         );
         end = b0;
     }
@@ -614,8 +695,11 @@ fn accumulate_q(vs: &[(Vec<f64>, f64)], m: usize) -> Vec<f64> {
 }
 
 /// `dst -= a · b` for `dst` of `a.rows × b.cols` with row stride `dst_rs` (a block inside a
-/// larger row-major matrix), in blocks of rows on rayon.
-fn matmul_sub_into(dst: &mut [f64], dst_rs: usize, a: View<'_>, b: View<'_>) {
+/// larger row-major matrix), in fixed blocks of rows on rayon. With `lower_only` (a symmetric
+/// result of which only the lower triangle is read), each block of rows `r0..r1` is updated
+/// in its columns `..r1` only: half the work, and the upper triangle off the diagonal blocks
+/// goes stale.
+fn matmul_sub_into(dst: &mut [f64], dst_rs: usize, a: View<'_>, b: View<'_>, lower_only: bool) {
     assert_eq!(a.cols, b.rows, "matrix product of mismatched shapes");
     a.check();
     b.check();
@@ -627,22 +711,23 @@ fn matmul_sub_into(dst: &mut [f64], dst_rs: usize, a: View<'_>, b: View<'_>) {
         (m - 1) * dst_rs + n <= dst.len(),
         "destination out of bounds"
     );
-    let threads = rayon::current_num_threads().max(1);
-    let block = m.div_ceil(threads * 4).max(64).min(m);
-    dst.par_chunks_mut(block * dst_rs)
+    const BLOCK: usize = 64;
+    dst.par_chunks_mut(BLOCK * dst_rs)
         .enumerate()
-        .filter(|(bi, _)| bi * block < m)
+        .filter(|(bi, _)| bi * BLOCK < m)
         .for_each(|(bi, chunk)| {
-            let r0 = bi * block;
-            let rows = block.min(m - r0);
-            assert!((rows - 1) * dst_rs + n <= chunk.len());
-            // SAFETY: `chunk` holds rows `r0..r0 + rows` of the destination (checked above),
-            // the lhs rows and `b` lie inside their slices; gemm reads `lhs`, `rhs` and
-            // updates `dst` only.
+            let r0 = bi * BLOCK;
+            let rows = BLOCK.min(m - r0);
+            let cols = if lower_only { (r0 + rows).min(n) } else { n };
+            assert!((rows - 1) * dst_rs + cols <= chunk.len());
+            // SAFETY: `chunk` holds rows `r0..r0 + rows` of the destination and we write its
+            // first `cols ≤ n` columns (checked above); the lhs rows and the first `cols`
+            // columns of `b` lie inside their slices; gemm reads `lhs`, `rhs` and updates
+            // `dst` only.
             unsafe {
                 gemm::gemm(
                     rows,
-                    n,
+                    cols,
                     k,
                     chunk.as_mut_ptr(),
                     1,
