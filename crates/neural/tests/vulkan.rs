@@ -2,8 +2,9 @@
 //! lavapipe where there is no GPU) give the flex backend's probabilities for the same weights,
 //! within [`TOL`], and training there decreases the loss; bundles move between the devices.
 //!
-//! `cargo test -p proprio-neural --features wgpu --test vulkan` (or `--features vulkan`). Without a Vulkan device the
-//! tests fail when `CI` is set and are skipped, with a note, otherwise.
+//! `cargo test -p proprio-neural --features wgpu --test vulkan` (or `--features vulkan`; CI
+//! runs the first on lavapipe). Without a Vulkan device the tests fail when `CI` is set and
+//! are skipped, with a note, otherwise.
 #![cfg(any(feature = "vulkan", feature = "wgpu"))]
 
 use proprio_models::{Classifier, TrainingSet};
@@ -102,50 +103,66 @@ fn vulkan_predicts_as_flex_for_the_same_weights() {
     }
 }
 
-/// Training on Vulkan decreases the loss and gives a model that flex loads and that classifies.
+/// Training on Vulkan decreases the loss and gives a model that flex loads and that classifies:
+/// the FC-NN (about 30 s on lavapipe, so CI runs it).
 #[test]
 fn training_on_vulkan_decreases_the_loss() {
     if !vulkan_present() {
         return;
     }
+    trains_on_vulkan(Network::Fcnn, 15);
+}
+
+/// The same for the sequence networks, which lavapipe, a CPU driver dispatching every small
+/// kernel, takes 16 (LSTM) and 9 (TCN) minutes to train (17 Dec 2026): run on a GPU with
+/// `-- --ignored`.
+#[test]
+#[ignore = "16 + 9 minutes on lavapipe; run on a GPU with --ignored"]
+fn sequence_networks_train_on_vulkan() {
+    if !vulkan_present() {
+        return;
+    }
+    trains_on_vulkan(Network::Lstm, 6);
+    trains_on_vulkan(Network::Tcn, 6);
+}
+
+fn trains_on_vulkan(network: Network, epochs: usize) {
     let train = task(20, 1);
     let test = task(10, 2);
-    for (network, epochs) in [(Network::Fcnn, 15), (Network::Lstm, 6), (Network::Tcn, 6)] {
-        let t0 = std::time::Instant::now();
-        let model = fit(
-            small(network, epochs)
-                .patience(epochs)
-                .device(Device::Vulkan(0)),
-            &train,
-            3,
-        );
-        let h = &model.report().history;
-        assert_eq!(h.len(), epochs, "{network}: stopped early");
-        let (first, last) = (h[0].train_loss, h[h.len() - 1].train_loss);
-        assert!(
-            first.is_finite() && last.is_finite(),
-            "{network}: {first}, {last}"
-        );
-        // A bundle trained on Vulkan decodes on flex (its weights came back to the host).
-        let bytes = model.to_bytes();
-        let on_cpu = proprio_neural::decode(network.kind(), &bytes)
-            .unwrap()
-            .unwrap();
-        let acc = on_cpu.score(&test);
-        eprintln!(
-            "{network} on Vulkan: train loss {first:.4} -> {last:.4} in {epochs} epochs, \
-             test accuracy {acc:.3} on flex ({:.1?})",
-            t0.elapsed()
-        );
-        // 0.9: the TCN's six epochs take its loss from 1.2148 to 1.0019 (0.82), on lavapipe
-        // and on flex alike (17 Dec 2026); the FC-NN and the LSTM fall below 0.6
-        assert!(
-            last < 0.9 * first,
-            "{network}: training loss {first} -> {last}, no clear decrease"
-        );
-        assert!(acc > 0.5, "{network}: test accuracy {acc} (chance 1/3)");
-        assert_eq!(on_cpu.predict_proba(&test), model.predict_proba(&test));
-    }
+    let t0 = std::time::Instant::now();
+    let model = fit(
+        small(network, epochs)
+            .patience(epochs)
+            .device(Device::Vulkan(0)),
+        &train,
+        3,
+    );
+    let h = &model.report().history;
+    assert_eq!(h.len(), epochs, "{network}: stopped early");
+    let (first, last) = (h[0].train_loss, h[h.len() - 1].train_loss);
+    assert!(
+        first.is_finite() && last.is_finite(),
+        "{network}: {first}, {last}"
+    );
+    // A bundle trained on Vulkan decodes on flex (its weights came back to the host).
+    let bytes = model.to_bytes();
+    let on_cpu = proprio_neural::decode(network.kind(), &bytes)
+        .unwrap()
+        .unwrap();
+    let acc = on_cpu.score(&test);
+    eprintln!(
+        "{network} on Vulkan: train loss {first:.4} -> {last:.4} in {epochs} epochs, \
+         test accuracy {acc:.3} on flex ({:.1?})",
+        t0.elapsed()
+    );
+    // 0.9: the TCN's six epochs take its loss from 1.2148 to 1.0019 (0.82), on lavapipe
+    // and on flex alike (17 Dec 2026); the FC-NN and the LSTM fall below 0.6
+    assert!(
+        last < 0.9 * first,
+        "{network}: training loss {first} -> {last}, no clear decrease"
+    );
+    assert!(acc > 0.5, "{network}: test accuracy {acc} (chance 1/3)");
+    assert_eq!(on_cpu.predict_proba(&test), model.predict_proba(&test));
 }
 
 /// A Vulkan index past the adapters found is refused with the count, not a panic.
