@@ -152,6 +152,15 @@ impl CalibrationArgs {
     }
 }
 
+/// Where a loaded model's network runs (`eval`, `recognize`, `live`).
+#[derive(Args, Debug, Clone)]
+pub struct DeviceArgs {
+    /// Networks: device to run on: cpu, vulkan, vulkan:N (a build with the `vulkan` or `wgpu`
+    /// feature); other models run on the cpu
+    #[arg(long, default_value = "cpu", value_name = "DEV")]
+    pub device: String,
+}
+
 /// Stopping early and answering `unknown`, on the (calibrated) certainty of the vote.
 #[derive(Args, Debug, Clone)]
 #[command(next_help_heading = "Certainty")]

@@ -10,7 +10,7 @@ use proprio_recognition::certainty::{CalibrationReport, EarlyReport, FIXED_VOTE_
 use proprio_recognition::cv::{cross_validate, open_set, CvReport, OpenSetReport};
 use proprio_recognition::{early_curve, evaluate, Evaluation, Recognizer};
 
-use crate::args::{CalibrationArgs, CertaintyReportArgs, DataArgs, PipelineArgs};
+use crate::args::{CalibrationArgs, CertaintyReportArgs, DataArgs, DeviceArgs, PipelineArgs};
 use crate::common::{load, load_model, model_columns, print_confusion, warn_skipped};
 use crate::model_args::ModelArgs;
 use crate::progress::{bar, spinner};
@@ -21,10 +21,11 @@ pub fn eval(
     vote_windows: Option<usize>,
     json: bool,
     report: &CertaintyReportArgs,
+    device: &DeviceArgs,
     columns: &DataArgs,
 ) -> Result<()> {
     report.check()?;
-    let bundle = load_model(model)?;
+    let bundle = load_model(model, device)?;
     if let Some(note) = bundle.calibration_note() {
         eprintln!("note: {note}");
     }

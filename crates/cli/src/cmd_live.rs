@@ -8,12 +8,14 @@ use anyhow::{bail, Context};
 use proprio_data::io::write_parquet;
 use proprio_hand::live::LiveStep;
 use proprio_hand::{LiveOptions, SessionError};
-use proprio_recognition::{Bundle, StopRule};
+use proprio_recognition::StopRule;
 
+use crate::args::DeviceArgs;
 use crate::cmd_hand::{
     connect, describe, plans, print_timing, stop_flag, ControlArgs, Exit, PortArgs,
     EXIT_INTERRUPTED,
 };
+use crate::common::load_model;
 
 /// Recognize the object in a hand live: grasp, run an action plan, stop when certain
 #[derive(clap::Args, Debug, Clone)]
@@ -51,6 +53,8 @@ pub struct LiveArgs {
     /// Label of the saved episode (the object really held, if known)
     #[arg(long, value_name = "NAME")]
     pub label: Option<String>,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     #[command(flatten)]
     pub control: ControlArgs,
 }
@@ -150,7 +154,7 @@ impl LiveView {
 }
 
 pub fn live(args: &LiveArgs) -> Exit {
-    let bundle = Bundle::load(&args.model, &proprio_zoo::decoders())?;
+    let bundle = load_model(&args.model, &args.device)?;
     let rec = &bundle.recognizer;
     let plan = plans(&args.plan, args.steps, args.seed)?
         .plan(0)

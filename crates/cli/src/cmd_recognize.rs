@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use proprio_data::io::CsvStateStream;
 use proprio_recognition::{Recognizer, StepOutput, StopRule};
 
-use crate::args::{DataArgs, StopArgs};
+use crate::args::{DataArgs, DeviceArgs, StopArgs};
 use crate::common::{load, load_model, model_columns};
 
 /// The CSV line of one step (with the newest window's probabilities when `probabilities`: Rust's
@@ -57,10 +57,11 @@ pub fn recognize(
     episode: Option<&str>,
     probabilities: bool,
     stop: &StopArgs,
+    device: &DeviceArgs,
     columns: &DataArgs,
 ) -> Result<()> {
     let rule = stop.rule()?;
-    let bundle = load_model(model)?;
+    let bundle = load_model(model, device)?;
     if let Some(note) = bundle.calibration_note() {
         eprintln!("note: {note}");
     }

@@ -3,12 +3,12 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use proprio_data::io::{read_dataset, Format};
 use proprio_data::{Dataset, Role};
 use proprio_recognition::Bundle;
 
-use crate::args::DataArgs;
+use crate::args::{DataArgs, DeviceArgs};
 use crate::progress::spinner;
 
 /// Reads a data file with the column flags (CSV needs its channel columns named); an error
@@ -36,9 +36,16 @@ pub fn load(path: &Path, data: &DataArgs) -> Result<Dataset> {
     Ok(ds)
 }
 
-/// Reads a model file with the registry's decoders.
-pub fn load_model(path: &Path) -> Result<Bundle> {
-    Ok(Bundle::load(path, &proprio_zoo::decoders())?)
+/// Reads a model file with the registry's decoders, its network moved to `--device`.
+pub fn load_model(path: &Path, device: &DeviceArgs) -> Result<Bundle> {
+    let dev: proprio_neural::Device = device.device.parse()?;
+    let mut bundle = Bundle::load(path, &proprio_zoo::decoders())?;
+    if dev != proprio_neural::Device::Cpu {
+        let r = &mut bundle.recognizer;
+        r.classifier = proprio_zoo::on_device(r.classifier.as_ref(), dev)
+            .with_context(|| format!("--device {dev} for {}", path.display()))?;
+    }
+    Ok(bundle)
 }
 
 /// Column flags for reading test data with a model: the names it was trained on unless the

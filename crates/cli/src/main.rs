@@ -25,7 +25,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use args::{CalibrationArgs, CertaintyReportArgs, DataArgs, PipelineArgs, StopArgs};
+use args::{CalibrationArgs, CertaintyReportArgs, DataArgs, DeviceArgs, PipelineArgs, StopArgs};
 use model_args::ModelArgs;
 
 /// Recognize the object an underactuated hand holds from its actuator signals alone
@@ -92,6 +92,8 @@ enum Command {
         json: bool,
         #[command(flatten)]
         report: CertaintyReportArgs,
+        #[command(flatten)]
+        device: DeviceArgs,
         #[command(flatten)]
         columns: DataArgs,
     },
@@ -163,6 +165,8 @@ enum Command {
         #[command(flatten)]
         stop: StopArgs,
         #[command(flatten)]
+        device: DeviceArgs,
+        #[command(flatten)]
         columns: DataArgs,
     },
 }
@@ -199,8 +203,17 @@ fn main() -> ExitCode {
             vote_windows,
             json,
             report,
+            device,
             columns,
-        } => cmd_eval::eval(&model, &data, vote_windows, json, &report, &columns),
+        } => cmd_eval::eval(
+            &model,
+            &data,
+            vote_windows,
+            json,
+            &report,
+            &device,
+            &columns,
+        ),
         Command::Cv {
             data,
             folds,
@@ -243,6 +256,7 @@ fn main() -> ExitCode {
             episode,
             probabilities,
             stop,
+            device,
             columns,
         } => cmd_recognize::recognize(
             &model,
@@ -250,6 +264,7 @@ fn main() -> ExitCode {
             episode.as_deref(),
             probabilities,
             &stop,
+            &device,
             &columns,
         ),
     };

@@ -72,7 +72,7 @@ pub struct ModelArgs {
     /// MultiRocket-Hydra: Hydra's groups per dilation
     #[arg(long, default_value_t = MultiRocketHydra::params().get_hydra_groups(), value_name = "G")]
     pub hydra_groups: usize,
-    /// Networks: device to train on: cpu, vulkan, vulkan:N (vulkan needs the `vulkan` build feature)
+    /// Networks: device to train on: cpu, vulkan, vulkan:N (a build with the `vulkan` or `wgpu` feature)
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
     /// Networks: write per-epoch loss and accuracy as CSV

@@ -163,6 +163,29 @@ fn train_eval_json_and_recognize() {
         assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6, "{a}");
     }
 
+    // --device: the cpu is the default; a GPU is refused, with why: this build has no Vulkan
+    // (the default), or, in a build with it, a forest runs on the cpu only (the registry's
+    // `on_device` test).
+    let o = recognize(&["--episode", "wide1", "--device", "cpu"]);
+    assert_eq!(stdout(&o).lines().collect::<Vec<_>>(), lines);
+    let o = run(&[
+        "recognize",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        test.to_str().unwrap(),
+        "--device",
+        "vulkan",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("built without its `vulkan` or `wgpu` feature")
+            || (err.contains("only the networks (lstm, tcn, fcnn) run on vulkan:0")
+                && err.contains("`rf`")),
+        "{err}"
+    );
+
     // The same rows on standard input give the same lines.
     let csv = std::fs::read_to_string(&test).unwrap();
     let rows: Vec<&str> = csv

@@ -31,9 +31,10 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use proprio_models::{
-    Gamma, MaxFeatures, MiniRocket, ModelError, MultiRocketHydra, RandomForest, Svm, Trainer,
+    Classifier, Gamma, MaxFeatures, MiniRocket, ModelError, MultiRocketHydra, RandomForest, Svm,
+    Trainer,
 };
-use proprio_neural::{Augment, Device, Network, NeuralParams};
+use proprio_neural::{Augment, Device, Network, NeuralClassifier, NeuralParams};
 use proprio_recognition::{Decoder, PipelineConfig};
 use serde::{Deserialize, Serialize};
 
@@ -464,6 +465,36 @@ pub fn decoders() -> Vec<Decoder> {
     vec![proprio_models::decode, proprio_neural::decode]
 }
 
+/// A copy of a loaded classifier for inference on `device`, decoded again from its own bytes
+/// (the weights, and so the model file, are unchanged): any model on the CPU; a network with
+/// its inference copy on the device; any other model refused on a GPU, since only the networks
+/// run there.
+pub fn on_device(
+    classifier: &dyn Classifier,
+    device: Device,
+) -> Result<Box<dyn Classifier>, ModelError> {
+    let kind = classifier.kind();
+    let bytes = classifier.to_bytes();
+    if device == Device::Cpu {
+        let decoded = decoders().iter().find_map(|d| d(kind, &bytes));
+        return decoded
+            .unwrap_or_else(|| Err(ModelError::Corrupt(format!("no decoder for `{kind}`"))));
+    }
+    if !kind.parse::<ModelKind>().is_ok_and(ModelKind::is_network) {
+        return Err(ModelError::InvalidParams(format!(
+            "only the networks ({}) run on {device}; this model is `{kind}`, which runs on the cpu",
+            ModelKind::EVERY
+                .iter()
+                .filter(|k| k.is_network())
+                .map(|k| k.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let net = NeuralClassifier::from_bytes(&bytes)?.on_device(device)?;
+    Ok(Box::new(net))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -488,6 +519,71 @@ mod tests {
             .parse::<ModelKind>()
             .unwrap_err()
             .contains("expected rf"));
+    }
+
+    /// `on_device`: the CPU keeps the classifier as it is; a model that is not a network is
+    /// refused on a GPU with what runs there; a network on a device this build lacks is
+    /// refused by the network (without the feature, or with no such adapter).
+    #[test]
+    fn only_networks_move_to_a_gpu() {
+        use proprio_data::Windows;
+        use proprio_models::TrainingSet;
+        // Two classes of 10 × 2 windows: a rising and a falling ramp, with a little jitter.
+        let mut windows = Windows::new(10, 2);
+        for i in 0..24 {
+            let label = i % 2;
+            let v: Vec<f32> = (0..20)
+                .map(|j| {
+                    let t = (j / 2) as f32;
+                    let ramp = if label == 0 { t } else { 9.0 - t };
+                    ramp + ((i * 31 + j * 7) % 5) as f32 * 0.1
+                })
+                .collect();
+            windows.push(&v, label, i, 0);
+        }
+        let data = TrainingSet {
+            windows: &windows,
+            n_classes: 2,
+            class_weight: None,
+            seed: 0,
+        };
+        let cfg = PipelineConfig::default();
+        let rf = trainer(
+            &ModelSpec::new(ModelKind::Rf).trees(3),
+            &cfg,
+            &Runtime::default(),
+        )
+        .unwrap()
+        .fit(&data)
+        .unwrap();
+        let p = rf.predict_proba(&windows);
+        let same = on_device(rf.as_ref(), Device::Cpu).unwrap();
+        assert_eq!(same.predict_proba(&windows), p);
+        let err = on_device(rf.as_ref(), Device::Vulkan(0))
+            .err()
+            .expect("a forest refused on a GPU")
+            .to_string();
+        assert!(
+            err.contains("(lstm, tcn, fcnn)") && err.contains("`rf`"),
+            "{err}"
+        );
+        let spec = ModelSpec::new(ModelKind::Fcnn).epochs(1);
+        let runtime = Runtime {
+            progress: false,
+            ..Runtime::default()
+        };
+        let net = trainer(&spec, &cfg, &runtime).unwrap().fit(&data).unwrap();
+        let p = net.predict_proba(&windows);
+        let same = on_device(net.as_ref(), Device::Cpu).unwrap();
+        assert_eq!(same.predict_proba(&windows), p);
+        // A network on a GPU this build cannot reach (built without Vulkan here; with it, an
+        // index past any machine's adapters): refused, not a panic.
+        let unreachable = if Device::VULKAN_AVAILABLE {
+            Device::Vulkan(1_000)
+        } else {
+            Device::Vulkan(0)
+        };
+        assert!(on_device(net.as_ref(), unreachable).is_err());
     }
 
     /// The registry's names are the kinds the trainers write into model files, and the
