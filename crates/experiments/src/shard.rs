@@ -87,8 +87,11 @@ pub fn partition(costs: &[u64], n: usize) -> Vec<Vec<usize>> {
 /// networks' bench). Only their ratios matter to a partition.
 fn rate(m: ModelKind) -> (f64, f64) {
     match m {
-        // A quick LSTM fit: 14 s for 320 windows × 8 epochs.
-        ModelKind::Lstm => (14.0 / (320.0 * 8.0), 0.0),
+        // A quick LSTM fit (320 windows × 8 epochs) took 14 s with the step-by-step layer; with
+        // the fused one (17 Dec) 0.75 of a quick TCN fit at w = 100 in the same run (the five
+        // units of each in docs/reproduce-quick's run on fit 15: 3.8 s against 5.0 s, from
+        // their bundles' times), so 0.75 × 7.6 s.
+        ModelKind::Lstm => (0.75 * 7.6 / (320.0 * 8.0), 0.0),
         // A quick TCN fit at w = 100: 7.6 s for 320 windows × 8 epochs.
         ModelKind::Tcn => (7.6 / (320.0 * 8.0), 0.0),
         // The bench: 45,722-50,045 training windows a second.
@@ -319,15 +322,15 @@ mod tests {
         assert!((300.0..1_200.0).contains(&quick), "{quick} s");
     }
 
-    /// The cost table's order: on the same windows a network costs more than a forest, an LSTM
-    /// more than a TCN; more windows and more epochs cost more.
+    /// The cost table's order: on the same windows a network costs more than a forest, a TCN
+    /// more than the fused LSTM; more windows and more epochs cost more.
     #[test]
     fn costs_follow_model_windows_and_epochs() {
         let p = Protocol::quick();
         let u = |m| Unit::sim(m, crate::run::Features::TorquesAngles, 100);
         let c = |p: &Protocol, u: &Unit| cost_s(p, u);
-        assert!(c(&p, &u(ModelKind::Lstm)) > c(&p, &u(ModelKind::Tcn)));
-        assert!(c(&p, &u(ModelKind::Tcn)) > c(&p, &u(ModelKind::Rf)));
+        assert!(c(&p, &u(ModelKind::Tcn)) > c(&p, &u(ModelKind::Lstm)));
+        assert!(c(&p, &u(ModelKind::Lstm)) > c(&p, &u(ModelKind::Rf)));
         assert!(c(&p, &u(ModelKind::Rf)) > c(&p, &u(ModelKind::Fcnn)));
         let mut more = p.clone();
         more.train_episodes *= 4;
