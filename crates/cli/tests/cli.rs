@@ -102,8 +102,8 @@ fn train_eval_json_and_recognize() {
         serde_json::from_str(stdout(&o).trim()).unwrap()
     };
     assert_eq!(eval_k("21")["episodes"], j["episodes"]);
-    // `recognize` of the model on the test file, with more flags; it must succeed
-    let recognize = |extra: &[&str]| {
+    // `recognize` of the model on the test file, with more flags; `recognize` must succeed
+    let recognize_run = |extra: &[&str]| {
         let mut args = vec![
             "recognize",
             "--model",
@@ -112,7 +112,10 @@ fn train_eval_json_and_recognize() {
             test.to_str().unwrap(),
         ];
         args.extend_from_slice(extra);
-        let o = run(&args);
+        run(&args)
+    };
+    let recognize = |extra: &[&str]| {
+        let o = recognize_run(extra);
         assert!(o.status.success(), "{}", stderr(&o));
         o
     };
@@ -168,15 +171,7 @@ fn train_eval_json_and_recognize() {
     // `on_device` test).
     let o = recognize(&["--episode", "wide1", "--device", "cpu"]);
     assert_eq!(stdout(&o).lines().collect::<Vec<_>>(), lines);
-    let o = run(&[
-        "recognize",
-        "--model",
-        model.to_str().unwrap(),
-        "--data",
-        test.to_str().unwrap(),
-        "--device",
-        "vulkan",
-    ]);
+    let o = recognize_run(&["--device", "vulkan"]);
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(
