@@ -152,11 +152,11 @@ impl CalibrationArgs {
     }
 }
 
-/// Where a loaded model's network runs (`eval`, `recognize`, `live`).
+/// Where a network trains (`train`, `cv`) or a loaded one runs (`eval`, `recognize`, `live`).
 #[derive(Args, Debug, Clone)]
 pub struct DeviceArgs {
-    /// Networks: device to run on: cpu, vulkan, vulkan:N (a build with the `vulkan` or `wgpu`
-    /// feature); other models run on the cpu
+    /// Networks: device to train or run on: cpu, vulkan, vulkan:N (a build with the `vulkan`
+    /// or `wgpu` feature); other models run on the cpu
     #[arg(long, default_value = "cpu", value_name = "DEV")]
     pub device: String,
 }

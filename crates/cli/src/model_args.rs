@@ -9,6 +9,8 @@ use proprio_models::{Gamma, MaxFeatures, MiniRocket, MultiRocketHydra, RandomFor
 use proprio_neural::Augment;
 use proprio_zoo::{ModelKind, ModelSpec, Runtime};
 
+use crate::args::DeviceArgs;
+
 /// Classifier hyper-parameters (defaults: the paper's and scikit-learn's).
 #[derive(Args, Debug, Clone)]
 #[command(next_help_heading = "Classifier")]
@@ -72,9 +74,8 @@ pub struct ModelArgs {
     /// MultiRocket-Hydra: Hydra's groups per dilation
     #[arg(long, default_value_t = MultiRocketHydra::params().get_hydra_groups(), value_name = "G")]
     pub hydra_groups: usize,
-    /// Networks: device to train on: cpu, vulkan, vulkan:N (a build with the `vulkan` or `wgpu` feature)
-    #[arg(long, default_value = "cpu", value_name = "DEV")]
-    pub device: String,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Networks: write per-epoch loss and accuracy as CSV
     #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
@@ -113,7 +114,7 @@ impl ModelArgs {
     /// Where and how networks train.
     pub fn runtime(&self) -> anyhow::Result<Runtime> {
         Ok(Runtime {
-            device: self.device.parse()?,
+            device: self.device.device.parse()?,
             log: self.log.clone(),
             progress: std::io::stderr().is_terminal(),
         })
