@@ -179,7 +179,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     );
     // the file must load as a configuration before it is written
     let body = cal
-        .overrides(&measured)
+        .overrides(&base, &measured)
         .context("the fitted parameters do not load")?;
     write_atomic(&args.out, &format!("{header}\n{body}"))?;
     println!("Check plans before calibration:");

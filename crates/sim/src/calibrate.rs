@@ -72,7 +72,7 @@ pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 /// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
 /// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
 /// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
-pub const PARAMETERS: [Parameter; 16] = [
+pub const PARAMETERS: [Parameter; 17] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
     p("tendon.routing_friction", 0.0, 1.5, false),
@@ -83,6 +83,7 @@ pub const PARAMETERS: [Parameter; 16] = [
     p("finger.spring_preload", 0.0, 1.0, false),
     p("finger.pad_friction", 0.3, 2.0, false),
     p("finger.joint_friction", 0.0003, 0.03, true),
+    p("finger.joint_friction_per_tension", 0.0, 0.01, false),
     p("actuator.gear_friction", 0.0, 0.4, false),
     p("actuator.gear_friction_load", 0.0, 0.9, false),
     p("sim.contact_frequency", 50.0, 5000.0, true),
@@ -110,6 +111,32 @@ impl Parameter {
         } else {
             self.lo + u * (self.hi - self.lo)
         }
+    }
+}
+
+/// The leaves (`section.name`, TOML text) in which `v` differs from `default`.
+fn changed_leaves(
+    v: &toml::Value,
+    default: &toml::Value,
+    prefix: &str,
+    out: &mut Vec<(String, String)>,
+) {
+    match (v, default) {
+        (toml::Value::Table(t), toml::Value::Table(d)) => {
+            for (k, x) in t {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match d.get(k) {
+                    Some(y) => changed_leaves(x, y, &key, out),
+                    None => out.push((key, x.to_string())),
+                }
+            }
+        }
+        _ if v != default => out.push((prefix.to_string(), v.to_string())),
+        _ => {}
     }
 }
 
@@ -567,35 +594,51 @@ impl Calibration {
         Ok(cfg)
     }
 
-    /// The fit as TOML overrides of the defaults: the fitted parameters, the camera mirror and
-    /// what was `measured`; an error unless it loads as a configuration.
-    pub fn overrides(&self, measured: &Measured) -> Result<String, SimError> {
-        let body = overrides_toml(
-            &self.parameters,
-            &self.fitted,
-            &[
-                ("replay.camera_mirror_x", self.camera_mirror_x.to_string()),
-                (
-                    "sensor.current_noise_counts",
-                    format!("{:.4}", measured.current_noise_counts),
-                ),
-                (
-                    "sensor.position_noise_counts",
-                    format!("{:.4}", measured.position_noise_counts),
-                ),
-                (
-                    "actuator.position_p_gain",
-                    format!("{:.1}", measured.position_p_gain),
-                ),
-            ]
-            .into_iter()
-            .chain(
-                measured
-                    .normalized_travel
-                    .map(|t| ("actuator.normalized_travel", format!("{t:.6}"))),
-            )
-            .collect::<Vec<_>>(),
+    /// The fit as TOML overrides of the defaults: the fitted parameters, the camera mirror,
+    /// what was `measured`, and every other setting in which `base` (the start) differs from
+    /// the defaults (say `[sim] pgs_iterations`), so that the file alone gives the fitted hand;
+    /// an error unless it loads as a configuration.
+    pub fn overrides(&self, base: &SimConfig, measured: &Measured) -> Result<String, SimError> {
+        let mut extra: Vec<(String, String)> = vec![
+            (
+                "replay.camera_mirror_x".into(),
+                self.camera_mirror_x.to_string(),
+            ),
+            (
+                "sensor.current_noise_counts".into(),
+                format!("{:.4}", measured.current_noise_counts),
+            ),
+            (
+                "sensor.position_noise_counts".into(),
+                format!("{:.4}", measured.position_noise_counts),
+            ),
+            (
+                "actuator.position_p_gain".into(),
+                format!("{:.1}", measured.position_p_gain),
+            ),
+        ];
+        if let Some(t) = measured.normalized_travel {
+            extra.push(("actuator.normalized_travel".into(), format!("{t:.6}")));
+        }
+        let written: Vec<String> = self
+            .parameters
+            .iter()
+            .map(|p| p.key.to_string())
+            .chain(extra.iter().map(|(k, _)| k.clone()))
+            .collect();
+        let as_toml =
+            |c: &SimConfig| toml::Value::try_from(c).map_err(|e| SimError::Config(e.to_string()));
+        let mut start = Vec::new();
+        changed_leaves(
+            &as_toml(base)?,
+            &as_toml(&SimConfig::default())?,
+            "",
+            &mut start,
         );
+        extra.extend(start.into_iter().filter(|(k, _)| !written.contains(k)));
+        let extra: Vec<(&str, String)> =
+            extra.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+        let body = overrides_toml(&self.parameters, &self.fitted, &extra);
         SimConfig::from_toml_overrides(&body)?;
         Ok(body)
     }
@@ -995,7 +1038,7 @@ mod tests {
             position_p_gain: 812.0,
             normalized_travel: Some(0.75),
         };
-        let text = cal.overrides(&measured).unwrap();
+        let text = cal.overrides(&SimConfig::default(), &measured).unwrap();
         let over = SimConfig::from_toml_overrides(&text).unwrap();
         assert_eq!(over.replay.camera_mirror_x, cal.camera_mirror_x);
         assert_eq!(over.sensor.current_noise_counts, 1.25);
@@ -1004,15 +1047,33 @@ mod tests {
         assert_eq!(over.actuator.normalized_travel, 0.75);
         // a travel that was not measured is not written: the configuration's stays
         let kept = cal
-            .overrides(&Measured {
-                normalized_travel: None,
-                ..measured
-            })
+            .overrides(
+                &SimConfig::default(),
+                &Measured {
+                    normalized_travel: None,
+                    ..measured
+                },
+            )
             .unwrap();
         assert!(!kept.contains("normalized_travel"), "{kept}");
         for (p, v) in PARAMETERS.iter().zip(&fitted) {
             assert!((get(&over, p.key).unwrap() - v).abs() <= 1e-6 * v.abs());
         }
+        // the start's settings outside the box go into the file too, and nothing else of it:
+        // the file alone gives the fitted hand
+        let start = SimConfig::from_toml_overrides(
+            "[sim]\npgs_iterations = 4\n[finger]\ndistal_length = 0.06\n[replay.yaw_offsets]\nsqr = 0.25\n",
+        )
+        .unwrap();
+        let text = cal.overrides(&start, &measured).unwrap();
+        let over = SimConfig::from_toml_overrides(&text).unwrap();
+        assert_eq!(over.sim.pgs_iterations, 4, "{text}");
+        assert_eq!(over.finger.distal_length, 0.06);
+        assert_eq!(over.replay.yaw_offsets, start.replay.yaw_offsets);
+        assert_eq!(over.replay.camera_mirror_x, cal.camera_mirror_x);
+        assert_eq!(over.sensor.current_noise_counts, 1.25);
+        assert_eq!(text.matches("pgs_iterations").count(), 1);
+        assert!(!text.contains("proximal_length"), "{text}");
     }
 
     #[test]
@@ -1023,6 +1084,8 @@ mod tests {
             include_str!("../config/fitted-openhand-fit5.toml"),
             include_str!("../config/fitted-openhand-fit14.toml"),
             include_str!("../config/fitted-openhand-fit15.toml"),
+            include_str!("../config/fitted-openhand-fit16.toml"),
+            include_str!("../config/fitted-openhand-fit17.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
@@ -1032,12 +1095,12 @@ mod tests {
         }
     }
 
-    /// The default hand is fit 15, value for value: the file that says how it was fitted and
+    /// The default hand is fit 17, value for value: the file that says how it was fitted and
     /// the defaults cannot drift apart.
     #[test]
-    fn the_default_hand_is_fit_15() {
+    fn the_default_hand_is_fit_17() {
         let fit =
-            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit15.toml"))
+            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit17.toml"))
                 .unwrap();
         assert_eq!(fit, SimConfig::default());
         assert_ne!(fit, SimConfig::unfitted("").unwrap());

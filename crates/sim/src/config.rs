@@ -19,6 +19,11 @@ pub struct SimSection {
     pub control_hz: f64,
     pub length_unit: f64,
     pub solver_iterations: usize,
+    /// rapier's internal PGS iterations per substep (`num_internal_pgs_iterations`, its default
+    /// 1): the velocity rows of contacts, limits and joint friction are each solved this many
+    /// times; with one, a finger's two joint-friction rows undo each other (CALIBRATION.md).
+    #[serde(default = "one")]
+    pub pgs_iterations: usize,
     pub contact_frequency: f64,
     pub friction_in_bias_pass: bool,
     pub warmstart_joints: bool,
@@ -66,6 +71,12 @@ pub struct FingerSection {
     pub spring_preload: f64,
     pub joint_damping: f64,
     pub joint_friction: f64,
+    /// Coulomb friction torque of each joint per newton of its tendon's tension (N·m/N): the
+    /// tendon wrapped over a joint's pulley presses it onto its pin, so a loaded finger's joints
+    /// stick where a released one's turn freely. Added to `joint_friction` every step; multibody
+    /// joints only. 0: the friction does not depend on the load (the model of fits 1-15).
+    #[serde(default)]
+    pub joint_friction_per_tension: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -406,4 +417,8 @@ mod tests {
             }
         }
     }
+}
+
+fn one() -> usize {
+    1
 }

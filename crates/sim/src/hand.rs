@@ -100,6 +100,9 @@ pub struct Hand {
     /// Tendon length (m) passed through the routing towards the finger, per finger: the state
     /// of the routing friction (spool side `r_s·θ − slip`, finger side `slip − path`).
     slip: [f64; 2],
+    /// The multibody links of the four finger joints (finger 1 proximal, distal, finger 2 …),
+    /// whose friction follows the tendon's tension; `None` for impulse joints.
+    joint_links: Option<[MultibodyLinkId; 4]>,
     /// Simulated time, s.
     pub time: f64,
     q_open: [f64; 2],
@@ -258,6 +261,7 @@ impl Hand {
             ip.dt = cfg.sim.dt as f32;
             ip.length_unit = cfg.sim.length_unit as f32;
             ip.num_solver_iterations = cfg.sim.solver_iterations.max(1);
+            ip.num_internal_pgs_iterations = cfg.sim.pgs_iterations.max(1);
             ip.contact_softness.natural_frequency = cfg.sim.contact_frequency as f32;
             ip.static_contact_softness.natural_frequency = 2.0 * cfg.sim.contact_frequency as f32;
             ip.friction_in_bias_pass = cfg.sim.friction_in_bias_pass;
@@ -288,7 +292,19 @@ impl Hand {
             }
         }
         let actuators = [Actuator::new(&cfg.actuator), Actuator::new(&cfg.actuator)];
+        let joint_links = match cfg.sim.finger_joints {
+            FingerJoints::Multibody => {
+                Some([f1.proximal, f1.distal, f2.proximal, f2.distal].map(|b| {
+                    *world
+                        .multibody_joints
+                        .rigid_body_link(b)
+                        .expect("a finger link")
+                }))
+            }
+            FingerJoints::Impulse => None,
+        };
         Hand {
+            joint_links,
             q_open: [cfg.finger.rest_angle_proximal, cfg.finger.rest_angle_distal],
             cfg,
             world,
@@ -426,8 +442,28 @@ impl Hand {
             bd.add_torque(td as f32, true);
             self.actuators[i].step(dt, rs * spool_tension);
         }
+        self.set_joint_friction();
         self.world.step();
         self.time += dt;
+    }
+
+    /// The joints' dry friction for this step: constant plus a part that follows each finger's
+    /// tendon tension (`finger.joint_friction_per_tension`; nothing to do when that is 0).
+    fn set_joint_friction(&mut self) {
+        let f = &self.cfg.finger;
+        let (Some(links), true) = (self.joint_links, f.joint_friction_per_tension > 0.0) else {
+            return;
+        };
+        for (j, link) in links.iter().enumerate() {
+            let friction = f.joint_friction + f.joint_friction_per_tension * self.tension[j / 2];
+            let mb = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(link.multibody)
+                .expect("its multibody");
+            let dof = mb.link(link.id).expect("its link").assembly_id();
+            mb.frictions_mut()[dof] = friction as f32;
+        }
     }
 
     /// Runs `n` physics steps.

@@ -341,3 +341,48 @@ fn multibody_finger_links_stay_connected_under_load() {
         "impulse {impulse} vs multibody {multibody}"
     );
 }
+
+#[test]
+fn tension_dependent_joint_friction_holds_a_loaded_finger() {
+    // A free finger (no gravity, nothing to touch) winds its tendon to the same goal twice.
+    // Without the load-dependent part its distal joint leaves its stop; with a friction per newton
+    // of tension above the distal pulley's radius (0.006 m here), the tendon's torque r·T there
+    // never exceeds the friction c·T it causes, and the joint stays on its stop. (The proximal
+    // joint is not asserted: with rapier's one internal PGS iteration its friction row is solved
+    // before the distal's, which undoes it; CALIBRATION.md, "Joint friction under one PGS
+    // iteration".) Every step sets each joint's friction to joint_friction + c·T of its finger.
+    let run = |per_tension: f64| {
+        let cfg = unfitted(&format!(
+            "[sim]\ngravity = 0.0\n[hand]\nbase_separation = 0.4\npalm_width = 0.5\n[finger]\nspring_stiffness_distal = 0.04\njoint_friction = 0.00001\njoint_friction_per_tension = {per_tension}\n"
+        ));
+        let mut h = Hand::new(&cfg);
+        h.actuators[0].goal = 1.2;
+        h.run(3000);
+        let distal = h.finger_state(0).q[1] - cfg.finger.rest_angle_distal;
+        let link = *h
+            .world
+            .multibody_joints
+            .rigid_body_link(h.fingers[0].distal)
+            .unwrap();
+        let mb = h
+            .world
+            .multibody_joints
+            .get_multibody(link.multibody)
+            .unwrap();
+        let friction = mb.frictions()[mb.link(link.id).unwrap().assembly_id()] as f64;
+        (distal, friction, h.tension[0])
+    };
+    let (free, free_friction, _) = run(0.0);
+    let (held, held_friction, tension) = run(0.012);
+    eprintln!("distal flexion: free {free:.3}, held {held:.4} at {tension:.2} N, friction {held_friction:.5}");
+    assert!(free > 0.1, "the free finger's distal joint flexes: {free}");
+    assert!(held.abs() < 0.01, "held on its stop: {held}");
+    assert!((free_friction - 0.00001).abs() < 1e-9, "{free_friction}");
+    // the friction of the last step follows the tension of the step before it (f32 in rapier)
+    assert!(tension > 1.0, "the tendon pulls: {tension} N");
+    assert!(
+        (held_friction - (0.00001 + 0.012 * tension)).abs() < 1e-3 * held_friction,
+        "{held_friction} vs {}",
+        0.00001 + 0.012 * tension
+    );
+}
