@@ -101,8 +101,10 @@ pub struct Hand {
     /// of the routing friction (spool side `r_s·θ − slip`, finger side `slip − path`).
     slip: [f64; 2],
     /// The multibody links of the four finger joints (finger 1 proximal, distal, finger 2 …),
-    /// whose friction follows the tendon's tension; `None` for impulse joints.
-    joint_links: Option<[MultibodyLinkId; 4]>,
+    /// whose friction follows the tendon's tension; `None` for impulse joints. Links, not degree
+    /// of freedom indices: rapier renumbers a multibody's degrees of freedom when its fixed root
+    /// drops its own at the first step.
+    joint_dofs: Option<[MultibodyLinkId; 4]>,
     /// Simulated time, s.
     pub time: f64,
     q_open: [f64; 2],
@@ -277,11 +279,13 @@ impl Hand {
         );
         let f1 = build_finger(&mut world, &cfg, palm, 1.0);
         let f2 = build_finger(&mut world, &cfg, palm, -1.0);
-        if cfg.sim.finger_joints == FingerJoints::Multibody {
-            // The joints' viscous damping (implicit; it replaces rapier's default of
-            // 0.1 N·m·s/rad, 100× the finger's) and dry friction (MuJoCo's `frictionloss`).
-            let mbj = &mut world.multibody_joints;
-            for b in [f1.proximal, f1.distal, f2.proximal, f2.distal] {
+        // The finger joints' degrees of freedom in their multibodies (finger 1 proximal, distal,
+        // finger 2 …), for multibody joints: their viscous damping (implicit; it replaces
+        // rapier's default of 0.1 N·m·s/rad, 100× the finger's) and dry friction (MuJoCo's
+        // `frictionloss`), set here and, where it follows the tension, every step.
+        let joint_dofs = (cfg.sim.finger_joints == FingerJoints::Multibody).then(|| {
+            [f1.proximal, f1.distal, f2.proximal, f2.distal].map(|b| {
+                let mbj = &mut world.multibody_joints;
                 let link = *mbj.rigid_body_link(b).expect("a finger link");
                 let mb = mbj
                     .get_multibody_mut(link.multibody)
@@ -289,22 +293,12 @@ impl Hand {
                 let dof = mb.link(link.id).expect("its link").assembly_id();
                 mb.damping_mut()[dof] = cfg.finger.joint_damping as f32;
                 mb.frictions_mut()[dof] = cfg.finger.joint_friction as f32;
-            }
-        }
+                link
+            })
+        });
         let actuators = [Actuator::new(&cfg.actuator), Actuator::new(&cfg.actuator)];
-        let joint_links = match cfg.sim.finger_joints {
-            FingerJoints::Multibody => {
-                Some([f1.proximal, f1.distal, f2.proximal, f2.distal].map(|b| {
-                    *world
-                        .multibody_joints
-                        .rigid_body_link(b)
-                        .expect("a finger link")
-                }))
-            }
-            FingerJoints::Impulse => None,
-        };
         Hand {
-            joint_links,
+            joint_dofs,
             q_open: [cfg.finger.rest_angle_proximal, cfg.finger.rest_angle_distal],
             cfg,
             world,
@@ -451,10 +445,10 @@ impl Hand {
     /// tendon tension (`finger.joint_friction_per_tension`; nothing to do when that is 0).
     fn set_joint_friction(&mut self) {
         let f = &self.cfg.finger;
-        let (Some(links), true) = (self.joint_links, f.joint_friction_per_tension > 0.0) else {
+        let (Some(dofs), true) = (self.joint_dofs, f.joint_friction_per_tension > 0.0) else {
             return;
         };
-        for (j, link) in links.iter().enumerate() {
+        for (j, link) in dofs.into_iter().enumerate() {
             let friction = f.joint_friction + f.joint_friction_per_tension * self.tension[j / 2];
             let mb = self
                 .world
