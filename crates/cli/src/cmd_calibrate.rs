@@ -59,6 +59,10 @@ pub struct CalibrateArgs {
     /// object moves from as far as the real one) in the loss; 0 gives the loss of fit 14
     #[arg(long, default_value_t = proprio_sim::calibrate::GAIN_WEIGHT, value_name = "W", value_parser = weight)]
     pub gain_weight: f64,
+    /// Calibrated parameters to hold at the start's value instead of searching them (e.g.
+    /// `finger.joint_friction_per_tension`), comma-separated
+    #[arg(long, value_name = "KEYS", value_delimiter = ',')]
+    pub hold: Vec<String>,
     /// Steps replayed from each episode's start
     #[arg(long, default_value_t = 100, value_name = "N")]
     pub steps: usize,
@@ -120,6 +124,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         pose_weight: args.pose_weight,
         systematic_weight: args.systematic_weight,
         gain_weight: args.gain_weight,
+        hold: args.hold.clone(),
         seed: args.seed,
         replay: replay_opts.clone(),
         cache: Some(cache.clone()),

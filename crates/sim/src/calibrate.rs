@@ -537,6 +537,32 @@ pub struct CalibrationOptions {
     pub systematic_weight: f64,
     /// Weight of the [`gain_error`] in the loss (default [`GAIN_WEIGHT`]; 0: the loss of fit 14).
     pub gain_weight: f64,
+    /// Keys of [`PARAMETERS`] held at the start's value instead of searched (empty: all searched).
+    pub hold: Vec<String>,
+}
+
+impl CalibrationOptions {
+    /// The parameters this calibration searches: [`PARAMETERS`] less the held ones; an error
+    /// for a held key that is not one of them.
+    pub fn searched(&self) -> Result<Vec<Parameter>, SimError> {
+        for key in &self.hold {
+            if !PARAMETERS.iter().any(|p| p.key == key) {
+                return Err(SimError::Calibration(format!(
+                    "cannot hold `{key}`: not a calibrated parameter (they are {})",
+                    PARAMETERS
+                        .iter()
+                        .map(|p| p.key)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+        }
+        Ok(PARAMETERS
+            .iter()
+            .filter(|p| !self.hold.iter().any(|k| k == p.key))
+            .copied()
+            .collect())
+    }
 }
 
 impl CalibrationOptions {
@@ -561,6 +587,7 @@ impl Default for CalibrationOptions {
             pose_weight: 1.0,
             systematic_weight: SYSTEMATIC_WEIGHT,
             gain_weight: GAIN_WEIGHT,
+            hold: Vec::new(),
         }
     }
 }
@@ -671,7 +698,8 @@ fn setup_fingerprint(base: &SimConfig, real: &Dataset, opts: &CalibrationOptions
             .map(|e| e.id.as_str())
             .collect::<Vec<_>>(),
         (opts.replay.steps, opts.replay.seed, opts.replay.noise),
-        PARAMETERS
+        opts.searched()
+            .unwrap_or_default()
             .iter()
             .map(|p| (p.key, p.lo, p.hi, p.log))
             .collect::<Vec<_>>(),
@@ -762,7 +790,7 @@ fn cache_key(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
 }
 
-/// Fits `PARAMETERS` of `base` to the episodes of `real` (the fit set). `progress(generation,
+/// Fits `PARAMETERS` of `base` (less `opts.hold`) to the episodes of `real` (the fit set). `progress(generation,
 /// best loss)` is called after each generation.
 pub fn calibrate(
     base: &SimConfig,
@@ -790,7 +818,7 @@ pub fn calibrate(
     let mut base = base.clone();
     base.replay.camera_mirror_x = mirror_losses[1] < mirror_losses[0];
     let base = &base;
-    let params = PARAMETERS.to_vec();
+    let params = opts.searched()?;
     let initial: Vec<f64> = params
         .iter()
         .map(|p| get(base, p.key))

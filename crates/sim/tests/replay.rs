@@ -5,7 +5,7 @@ use std::path::Path;
 
 use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
 use proprio_data::{Channel, Dataset, Episode, Role};
-use proprio_sim::calibrate::{calibrate, select_episodes, CalibrationOptions};
+use proprio_sim::calibrate::{calibrate, select_episodes, CalibrationOptions, PARAMETERS};
 use proprio_sim::fidelity::{fidelity, gain, nrmse};
 use proprio_sim::replay::{replay, ReplayColumns, ReplayOptions};
 use proprio_sim::{openhand_objects, paper_objects, SimConfig};
@@ -272,6 +272,62 @@ fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
     let mut other = sim.clone();
     other.episodes[0].id = "b".into();
     assert!(fidelity(&real, &other, &cols, 3).is_err());
+}
+
+#[test]
+fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
+    let real = recording();
+    let fit = real.subset(&[0, 3]);
+    let cols = ReplayColumns::openhand();
+    let base = SimConfig::from_toml_overrides(
+        "[tendon]\nstiffness = 3500.0\n[finger]\njoint_friction_per_tension = 0.003\n",
+    )
+    .unwrap();
+    let mut opts = CalibrationOptions {
+        generations: 1,
+        population: Some(4),
+        sigma: 0.3,
+        replay: ReplayOptions {
+            steps: 25,
+            seed: 0,
+            noise: false,
+        },
+        hold: vec![
+            "tendon.stiffness".into(),
+            "finger.joint_friction_per_tension".into(),
+        ],
+        ..Default::default()
+    };
+    assert_eq!(opts.searched().unwrap().len(), PARAMETERS.len() - 2);
+    let cal = calibrate(
+        &base,
+        &fit,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let fitted = cal.config(&base).unwrap();
+    assert_eq!(fitted.tendon.stiffness, 3500.0);
+    assert_eq!(fitted.finger.joint_friction_per_tension, 0.003);
+    // a searched one moved
+    assert_ne!(fitted.tendon.spool_radius, base.tendon.spool_radius);
+    opts.hold = vec!["tendon.length".into()];
+    let e = calibrate(
+        &base,
+        &fit,
+        &cols,
+        &openhand_objects(),
+        &opts,
+        &mut |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("cannot hold `tendon.length`") && e.contains("tendon.stiffness"),
+        "{e}"
+    );
 }
 
 #[test]
