@@ -85,6 +85,13 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     let base = load_config(args.config.as_deref())?;
     let fit_plans = parse_plans(&args.fit_plans).context("--fit-plans")?;
     let check_plans = parse_plans(&args.check_plans).context("--check-plans")?;
+    // a held key that is not a parameter is refused before the recording is read
+    CalibrationOptions {
+        hold: args.hold.clone(),
+        ..Default::default()
+    }
+    .searched()
+    .context("--hold")?;
     let (real, cols) = read_recording(&args.real, &args.data, &args.replay, &[&args.plan_col])?;
     let objects = select_objects(&args.objects)?;
     let fit = select_episodes(&real, &args.plan_col, &fit_plans, Some(args.fit_episodes))

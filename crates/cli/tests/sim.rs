@@ -320,5 +320,12 @@ fn replayed_and_real_recordings_are_read_by_the_same_models_and_compared() {
     a.extend(REPLAY_COLS);
     let e = fails(&a);
     assert!(e.contains("--fit-plans") && e.contains("empty"), "{e}");
+    a[4] = "1-6";
+    a.extend(["--hold", "finger.joint_friction,tendon.length"]);
+    let e = fails(&a);
+    assert!(
+        e.contains("--hold") && e.contains("cannot hold `tendon.length`"),
+        "{e}"
+    );
     assert!(!Path::new("x.parquet").exists() && !Path::new("h.toml").exists());
 }

@@ -808,6 +808,8 @@ pub fn calibrate(
             "generations must be at least 1".into(),
         ));
     }
+    // a held key that is not a parameter is refused before any replay
+    let params = opts.searched()?;
     // Which way the camera's x runs is a discrete choice: take the better one at the start.
     let mut mirror_losses = [0.0; 2];
     for (k, mirror) in [false, true].into_iter().enumerate() {
@@ -818,7 +820,6 @@ pub fn calibrate(
     let mut base = base.clone();
     base.replay.camera_mirror_x = mirror_losses[1] < mirror_losses[0];
     let base = &base;
-    let params = opts.searched()?;
     let initial: Vec<f64> = params
         .iter()
         .map(|p| get(base, p.key))
