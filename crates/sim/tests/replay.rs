@@ -274,6 +274,21 @@ fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
     assert!(fidelity(&real, &other, &cols, 3).is_err());
 }
 
+/// A calibration small enough for a test: 25 steps without sensor noise, a wide first step.
+fn tiny_calibration(generations: usize, population: usize) -> CalibrationOptions {
+    CalibrationOptions {
+        generations,
+        population: Some(population),
+        sigma: 0.3,
+        replay: ReplayOptions {
+            steps: 25,
+            seed: 0,
+            noise: false,
+        },
+        ..Default::default()
+    }
+}
+
 #[test]
 fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     let real = recording();
@@ -284,19 +299,11 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     )
     .unwrap();
     let mut opts = CalibrationOptions {
-        generations: 1,
-        population: Some(4),
-        sigma: 0.3,
-        replay: ReplayOptions {
-            steps: 25,
-            seed: 0,
-            noise: false,
-        },
         hold: vec![
             "tendon.stiffness".into(),
             "finger.joint_friction_per_tension".into(),
         ],
-        ..Default::default()
+        ..tiny_calibration(1, 4)
     };
     assert_eq!(opts.searched().unwrap().len(), PARAMETERS.len() - 2);
     let cal = calibrate(
@@ -341,17 +348,9 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
             .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let opts = CalibrationOptions {
-        generations: 3,
-        population: Some(6),
-        sigma: 0.3,
         seed: 1,
-        replay: ReplayOptions {
-            steps: 25,
-            seed: 0,
-            noise: false,
-        },
         cache: Some(dir.path().join("evals.jsonl")),
-        ..Default::default()
+        ..tiny_calibration(3, 6)
     };
     let mut generations = 0;
     let cal = calibrate(
