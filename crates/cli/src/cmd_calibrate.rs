@@ -63,9 +63,13 @@ pub struct CalibrateArgs {
     /// `finger.joint_friction_per_tension`), comma-separated
     #[arg(long, value_name = "KEYS", value_delimiter = ',')]
     pub hold: Vec<String>,
-    /// Steps replayed from each episode's start
+    /// Steps replayed from each fit episode's start (the recordings run for hundreds of steps;
+    /// their later steps hold reversals and held fingers that the first 100 rarely do)
     #[arg(long, default_value_t = 100, value_name = "N")]
     pub steps: usize,
+    /// Steps compared on the check plans (default: `--steps`; 100 is the fidelity protocol)
+    #[arg(long, value_name = "N")]
+    pub check_steps: Option<usize>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Start from these parameters (TOML) instead of the defaults
@@ -85,6 +89,12 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     let base = load_config(args.config.as_deref())?;
     let fit_plans = parse_plans(&args.fit_plans).context("--fit-plans")?;
     let check_plans = parse_plans(&args.check_plans).context("--check-plans")?;
+    for (flag, n) in [
+        ("--steps", args.steps),
+        ("--check-steps", args.check_steps.unwrap_or(2)),
+    ] {
+        anyhow::ensure!(n >= 2, "{flag}: at least 2 steps are compared, got {n}");
+    }
     // a held key that is not a parameter is refused before the recording is read
     CalibrationOptions {
         hold: args.hold.clone(),
@@ -103,6 +113,10 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         seed: args.seed,
         noise: true,
     };
+    let check_opts = ReplayOptions {
+        steps: args.check_steps.unwrap_or(args.steps),
+        ..replay_opts.clone()
+    };
     let (base, measured) = measure(&base, &fit, &cols, args.steps)?;
     eprintln!(
         "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {:.2} counts, position noise σ {:.2} counts, servo lag {:.4} rad/N·m (Position P Gain {:.0}), travel {}",
@@ -119,7 +133,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
             |t| format!("{t} turn per unit (from the positions' quantum)")
         )
     );
-    let before = evaluate(&base, &check, &cols, &objects, &replay_opts)?;
+    let before = evaluate(&base, &check, &cols, &objects, &check_opts)?;
     let cache = {
         let mut p = args.out.clone().into_os_string();
         p.push(".evals.jsonl");
@@ -147,7 +161,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     })?;
     pb.finish_and_clear();
     let fitted_cfg = cal.config(&base)?;
-    let after = evaluate(&fitted_cfg, &check, &cols, &objects, &replay_opts)?;
+    let after = evaluate(&fitted_cfg, &check, &cols, &objects, &check_opts)?;
     let med = |r: &FidelityReport| {
         r.channels
             .iter()
@@ -160,7 +174,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     let header = format!(
         "# proprio-sim parameters fitted by `proprio calibrate` (merge over config/default.toml).\n\
          # command: {}\n\
-         # data: {} ({} fit episodes of plans {}, {} per object; check: {} episodes of plans {})\n\
+         # data: {} ({} fit episodes of plans {}, {} per object, first {} steps; check: {} episodes of plans {}, first {} steps)\n\
          # CMA-ES: {} generations, {} evaluations ({} from the cache), seed {}\n\
          # loss on the fit episodes (mean capped NRMSE + drops; pose channels weighted {}, systematic error {}, pose gain error {}): {:.4} -> {:.4}\n\
          # camera_mirror_x: loss {:.4} unmirrored, {:.4} mirrored -> {}\n\
@@ -172,8 +186,10 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         fit.len(),
         fit_plans.join(","),
         args.fit_episodes,
+        args.steps,
         check.len(),
         check_plans.join(","),
+        check_opts.steps,
         cal.generations,
         cal.evaluations,
         cal.cached,

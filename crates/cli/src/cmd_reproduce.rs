@@ -195,10 +195,15 @@ pub struct DemoArgs {
     /// Classifier
     #[arg(long, value_enum, ignore_case = true, default_value = "rf")]
     pub model: proprio_zoo::ModelKind,
+    /// Simulator parameters (TOML merged over the defaults, e.g. an earlier fit in
+    /// crates/sim/config/) instead of the default hand
+    #[arg(long, value_name = "FILE")]
+    pub sim_config: Option<PathBuf>,
 }
 
 pub fn demo(args: &DemoArgs) -> Result<()> {
     let mut o = DemoOptions::new(&args.out);
+    o.sim = crate::cmd_replay::load_config(args.sim_config.as_deref())?;
     o.seed = args.seed;
     o.train_episodes = args.train_episodes;
     o.test_episodes = args.test_episodes;

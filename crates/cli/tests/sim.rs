@@ -327,5 +327,13 @@ fn replayed_and_real_recordings_are_read_by_the_same_models_and_compared() {
         e.contains("--hold") && e.contains("cannot hold `tendon.length`"),
         "{e}"
     );
+    a.truncate(a.len() - 2);
+    a.extend(["--steps", "200", "--check-steps", "1"]);
+    let e = fails(&a);
+    assert!(e.contains("--check-steps: at least 2 steps"), "{e}");
+    // the demo on another hand: a file that is not there is named, and nothing is written
+    let e = fails(&["demo", "--sim-config", "no-such-hand.toml", "--out", "d"]);
+    assert!(e.contains("no-such-hand.toml"), "{e}");
+    assert!(!Path::new("d").exists());
     assert!(!Path::new("x.parquet").exists() && !Path::new("h.toml").exists());
 }

@@ -170,7 +170,8 @@ fn soak_record(n_record: usize, dir: &Path) -> String {
             let ep = ds.episodes.iter().find(|e| &e.id == id).expect(id);
             assert_eq!(ep.len(), *states, "{id}");
             assert!(
-                matches!(ep.get("end_reason"), Some("steps") | Some("dropped")),
+                // `EndReason::Dropped` is written `drop`
+                matches!(ep.get("end_reason"), Some("steps") | Some("drop")),
                 "{id}: {:?}",
                 ep.get("end_reason")
             );

@@ -27,6 +27,8 @@ pub struct DemoOptions {
     pub window: usize,
     /// Classifier (default RF).
     pub model: ModelKind,
+    /// The simulated hand (default: `SimConfig::default()`, the fitted one).
+    pub sim: SimConfig,
 }
 
 impl DemoOptions {
@@ -38,6 +40,7 @@ impl DemoOptions {
             test_episodes: 10,
             window: 50,
             model: ModelKind::Rf,
+            sim: SimConfig::default(),
         }
     }
 }
@@ -68,7 +71,7 @@ pub fn demo(opts: &DemoOptions, log: &mut dyn Write) -> Result<DemoSummary> {
     );
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
-    let cfg = SimConfig::default();
+    let cfg = opts.sim.clone();
     let objects = proprio_sim::paper_objects();
     // One pre-defined action plan for every episode, as the paper (§IV-A).
     let plans = PlanSource::Plans {

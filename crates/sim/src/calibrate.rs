@@ -70,17 +70,23 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
 pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 
 /// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
-/// routing friction and the gearbox's friction among them) and those the contact physics needs (pad friction, contact
-/// compliance, joint friction), and the camera transform. The servo's P gain is not searched: [`servo_p_gain`] identifies it directly.
-pub const PARAMETERS: [Parameter; 17] = [
+/// routing friction and creep, the open stops, the gearbox's friction among them) and those the
+/// contact physics needs (pad friction, contact compliance, joint friction), and the camera
+/// transform (offset and rotation; since fit 21 also the open stops, the routing's creep and the
+/// camera's rotation). Not searched: the servo's P gain, which [`servo_p_gain`] identifies
+/// directly, and the per-object `replay.yaw_offsets` (0: the markers sit square on the objects).
+pub const PARAMETERS: [Parameter; 21] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
     p("tendon.routing_friction", 0.0, 1.5, false),
+    p("tendon.routing_creep_rate", 0.0, 5.0, false),
     p("tendon.pulley_radius_proximal", 0.004, 0.014, false),
     p("tendon.pulley_radius_distal", 0.003, 0.012, false),
     p("finger.spring_stiffness_proximal", 0.005, 1.0, true),
     p("finger.spring_stiffness_distal", 0.01, 1.5, true),
     p("finger.spring_preload", 0.0, 1.0, false),
+    p("finger.rest_angle_proximal", -0.4, 0.0, false),
+    p("finger.rest_angle_distal", -0.1, 0.3, false),
     p("finger.pad_friction", 0.3, 2.0, false),
     p("finger.joint_friction", 0.0003, 0.03, true),
     p("finger.joint_friction_per_tension", 0.0, 0.01, false),
@@ -90,6 +96,7 @@ pub const PARAMETERS: [Parameter; 17] = [
     p("hand.base_separation", 0.055, 0.085, false),
     p("replay.camera_dx", -0.01, 0.01, false),
     p("replay.camera_dy", 0.02, 0.06, false),
+    p("replay.camera_dyaw", -0.15, 0.15, false),
 ];
 
 impl Parameter {
@@ -647,6 +654,14 @@ impl Calibration {
         if let Some(t) = measured.normalized_travel {
             extra.push(("actuator.normalized_travel".into(), format!("{t:.6}")));
         }
+        // the held parameters too, so that the file gives them even where they equal today's
+        // defaults (which may change)
+        for p in PARAMETERS
+            .iter()
+            .filter(|p| !self.parameters.iter().any(|q| q.key == p.key))
+        {
+            extra.push((p.key.to_string(), format!("{:.6e}", get(base, p.key)?)));
+        }
         let written: Vec<String> = self
             .parameters
             .iter()
@@ -1103,6 +1118,19 @@ mod tests {
         assert_eq!(over.sensor.current_noise_counts, 1.25);
         assert_eq!(text.matches("pgs_iterations").count(), 1);
         assert!(!text.contains("proximal_length"), "{text}");
+        // a held parameter (not searched) is written with the start's value, even the default's
+        let held = Calibration {
+            parameters: PARAMETERS[1..].to_vec(),
+            initial: cal.initial[1..].to_vec(),
+            fitted: fitted[1..].to_vec(),
+            ..cal
+        };
+        let text = held.overrides(&SimConfig::default(), &measured).unwrap();
+        let v: toml::Value = toml::from_str(&text).unwrap();
+        let (section, name) = PARAMETERS[0].key.split_once('.').unwrap();
+        let written = v[section][name].as_float().unwrap();
+        let default = get(&SimConfig::default(), PARAMETERS[0].key).unwrap();
+        assert!((written - default).abs() <= 1e-6 * default, "{text}");
     }
 
     #[test]
@@ -1115,6 +1143,7 @@ mod tests {
             include_str!("../config/fitted-openhand-fit15.toml"),
             include_str!("../config/fitted-openhand-fit16.toml"),
             include_str!("../config/fitted-openhand-fit17.toml"),
+            include_str!("../config/fitted-openhand-fit24.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
@@ -1124,15 +1153,33 @@ mod tests {
         }
     }
 
-    /// The default hand is fit 17, value for value: the file that says how it was fitted and
+    /// The default hand is fit 24, value for value: the file that says how it was fitted and
     /// the defaults cannot drift apart.
     #[test]
-    fn the_default_hand_is_fit_17() {
+    fn the_default_hand_is_fit_24() {
         let fit =
-            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit17.toml"))
+            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit24.toml"))
                 .unwrap();
         assert_eq!(fit, SimConfig::default());
         assert_ne!(fit, SimConfig::unfitted("").unwrap());
+    }
+
+    /// The fits since fit 16 name every calibrated parameter, so that a later default cannot
+    /// leak into them (fit 15's file, which had no joint friction per tension, took fit 17's
+    /// when fit 17 became the default, until its value was written into it).
+    #[test]
+    fn the_recent_fits_name_every_calibrated_parameter() {
+        for text in [
+            include_str!("../config/fitted-openhand-fit15.toml"),
+            include_str!("../config/fitted-openhand-fit16.toml"),
+            include_str!("../config/fitted-openhand-fit17.toml"),
+            include_str!("../config/fitted-openhand-fit24.toml"),
+        ] {
+            let v: toml::Value = toml::from_str(text).unwrap();
+            for p in PARAMETERS {
+                assert!(lookup(&v, p.key).is_some(), "{} missing", p.key);
+            }
+        }
     }
 
     #[test]

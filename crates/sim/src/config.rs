@@ -93,6 +93,12 @@ pub struct TendonSection {
     /// slips through the routing only beyond that (0: no routing friction).
     #[serde(default)]
     pub routing_friction: f64,
+    /// Rate (1/s, the inverse of a time constant) at which a tendon held in the routing's
+    /// friction band still creeps towards equal tension on both sides (the servo's dither and
+    /// the tendon's own creep keep the routing from sticking for good); 0: it sticks until the
+    /// band's edge, and a large rate is no band at all.
+    #[serde(default)]
+    pub routing_creep_rate: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -189,7 +195,8 @@ impl EpisodeSection {
 /// How a recorded episode is replayed (`proprio simulate --replay`): the camera-to-palm
 /// transform of the recorded object pose and the units of the recorded tip forces.
 ///
-/// Palm frame from camera frame: `x = s·x_cam + camera_dx`, `y = camera_dy − y_cam`,
+/// Palm frame from camera frame: `(x, y) = (camera_dx, camera_dy) + R(camera_dyaw)·(s·x_cam, −y_cam)`
+/// (`R(α)` the rotation by α; at α = 0, `x = s·x_cam + camera_dx`, `y = camera_dy − y_cam`),
 /// `yaw = s·yaw_cam + camera_dyaw + yaw_offsets[object]`, with `s = −1` when
 /// `camera_mirror_x` (the recorder's y grows away from the palm; mirroring x is the same as
 /// swapping the two fingers). The yaw keeps the sign of x although y is flipped: the recorder
@@ -228,9 +235,11 @@ impl ReplaySection {
     pub fn camera_to_palm(&self, object: &str, p: [f64; 3]) -> [f64; 3] {
         let s = self.sign();
         let off = self.yaw_offsets.get(object).copied().unwrap_or(0.0);
+        let (sin, cos) = self.camera_dyaw.sin_cos();
+        let (u, w) = (s * p[0], -p[1]);
         [
-            s * p[0] + self.camera_dx,
-            self.camera_dy - p[1],
+            self.camera_dx + cos * u - sin * w,
+            self.camera_dy + sin * u + cos * w,
             s * p[2] + self.camera_dyaw + off,
         ]
     }
@@ -240,9 +249,12 @@ impl ReplaySection {
         let s = self.sign();
         let off = self.yaw_offsets.get(object).copied().unwrap_or(0.0);
         let yaw = s * (p[2] - self.camera_dyaw - off);
+        let (sin, cos) = self.camera_dyaw.sin_cos();
+        let (dx, dy) = (p[0] - self.camera_dx, p[1] - self.camera_dy);
+        let (u, w) = (cos * dx + sin * dy, -sin * dx + cos * dy);
         [
-            s * (p[0] - self.camera_dx),
-            self.camera_dy - p[1],
+            s * u,
+            -w,
             (yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
         ]
     }
@@ -361,6 +373,8 @@ impl SimConfig {
                 "actuator.gear_friction_load",
                 self.actuator.gear_friction_load,
             ),
+            ("tendon.routing_friction", self.tendon.routing_friction),
+            ("tendon.routing_creep_rate", self.tendon.routing_creep_rate),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(SimError::Config(format!(
@@ -409,12 +423,20 @@ mod tests {
             r.yaw_offsets.insert("sqr".into(), -0.2);
             let cam = [0.004, 0.13, 2.5];
             let palm = r.camera_to_palm("sqr", cam);
-            // the recorder's y grows away from the palm, the palm frame's y points to it
-            assert!((palm[1] - (r.camera_dy - 0.13)).abs() < 1e-12);
+            // the camera's rotation turns the recorded displacement: its length is kept, its
+            // direction turned by camera_dyaw
+            let (u, w) = (palm[0] - r.camera_dx, palm[1] - r.camera_dy);
+            assert!(((u * u + w * w).sqrt() - (0.004f64.hypot(0.13))).abs() < 1e-12);
+            let turned = w.atan2(u) - (-0.13f64).atan2(if mirror { -0.004 } else { 0.004 });
+            assert!((turned - 0.3).abs() < 1e-12, "{mirror}: {turned}");
             let back = r.palm_to_camera("sqr", palm);
             for k in 0..3 {
                 assert!((back[k] - cam[k]).abs() < 1e-12, "{mirror} {k}: {back:?}");
             }
+            // no rotation: the recorder's y grows away from the palm, the palm frame's y to it
+            r.camera_dyaw = 0.0;
+            let palm = r.camera_to_palm("sqr", cam);
+            assert!((palm[1] - (r.camera_dy - 0.13)).abs() < 1e-12);
         }
     }
 }

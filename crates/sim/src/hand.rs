@@ -378,6 +378,12 @@ impl Hand {
             // slips towards the spool until T_f = e^μφ·T_s
             *s = (ratio * spool + path) / (1.0 + ratio);
         }
+        let creep = self.cfg.tendon.routing_creep_rate;
+        if creep > 0.0 {
+            // within the band the tendon creeps towards equal stretch of both halves
+            let balanced = 0.5 * (spool + path);
+            *s += (balanced - *s) * (1.0 - (-self.cfg.sim.dt * creep).exp());
+        }
         let (es, ef) = (spool - *s, *s - path);
         // damping on the whole stretch rate, shared by both halves
         let tf = if ef > 0.0 {

@@ -167,6 +167,50 @@ fn routing_friction_unloads_the_actuator_while_the_finger_still_presses() {
     }
 }
 
+/// Routing creep (`tendon.routing_creep_rate` = 1/τ): the same wind-back inside the friction
+/// band, but the tendon creeps through the routing with time constant τ: right after the wind-back the
+/// finger still presses, and some τ later both sides carry the same tension again and the
+/// finger has unloaded with the actuator.
+#[test]
+fn routing_creep_lets_the_finger_follow_the_actuator_within_some_time_constants() {
+    let tau = 5.0;
+    let cfg = unfitted(&format!(
+        "[tendon]\nrouting_friction = 0.5\nrouting_creep_rate = {}\n",
+        1.0 / tau
+    ));
+    let mut h = squeezing_a_held_disc(&cfg, 4000);
+    let (tf0, ts0) = (h.tension[0], h.spool_tension[0]);
+    // closing, the spool side pulls harder, within the band; a wind-back by 30 % of its
+    // stretch stays inside it (e^−0.5 = 0.61)
+    assert!(
+        ts0 > tf0 && ts0 <= 0.5f64.exp() * tf0 + 1e-9,
+        "closed: {tf0} vs {ts0}"
+    );
+    let back = 0.3 * ts0 / (2.0 * cfg.tendon.stiffness) / cfg.tendon.spool_radius;
+    h.actuators[0].goal = h.actuators[0].theta - back;
+    let steps = |t: f64| (t / cfg.sim.dt).round() as usize;
+    // the servo takes most of a second to wind back
+    h.run(steps(0.2 * tau));
+    let (tf1, ts1) = (h.tension[0], h.spool_tension[0]);
+    h.run(steps(6.0 * tau));
+    let (tf2, ts2) = (h.tension[0], h.spool_tension[0]);
+    eprintln!("creep {tau} s: finger {tf0:.2} -> {tf1:.2} -> {tf2:.2} N, spool {ts0:.2} -> {ts1:.2} -> {ts2:.2} N");
+    assert!(
+        tf1 > 0.9 * tf0,
+        "at first the finger still presses: {tf0} -> {tf1}"
+    );
+    assert!(ts1 < 0.85 * ts0, "and the actuator unloads: {ts0} -> {ts1}");
+    assert!(
+        (tf2 - ts2).abs() < 0.02 * tf2,
+        "then both sides agree: {tf2} vs {ts2}"
+    );
+    assert!(
+        tf2 < 0.9 * tf1,
+        "and the finger has unloaded: {tf0} -> {tf1} -> {tf2}"
+    );
+    assert!(h.object_touches(0));
+}
+
 /// Every paper object (two start poses each) and every OpenHand object (four): once grasped,
 /// under zero action the object moves < 1 mm in 10 s, both fingers still touch it, and it is at
 /// rest (RMS speed over the last second < 1 mm/s: no jitter, which is what made grasps creep).

@@ -295,7 +295,8 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     let fit = real.subset(&[0, 3]);
     let cols = ReplayColumns::openhand();
     let base = SimConfig::from_toml_overrides(
-        "[tendon]\nstiffness = 3500.0\n[finger]\njoint_friction_per_tension = 0.003\n",
+        // the routing dragging, so that the searched parameters have somewhere better to go
+        "[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n[finger]\njoint_friction_per_tension = 0.003\n",
     )
     .unwrap();
     let mut opts = CalibrationOptions {
@@ -303,7 +304,8 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
             "tendon.stiffness".into(),
             "finger.joint_friction_per_tension".into(),
         ],
-        ..tiny_calibration(1, 4)
+        seed: 1,
+        ..tiny_calibration(3, 6)
     };
     assert_eq!(opts.searched().unwrap().len(), PARAMETERS.len() - 2);
     let cal = calibrate(
@@ -318,8 +320,19 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     let fitted = cal.config(&base).unwrap();
     assert_eq!(fitted.tendon.stiffness, 3500.0);
     assert_eq!(fitted.finger.joint_friction_per_tension, 0.003);
-    // a searched one moved
-    assert_ne!(fitted.tendon.spool_radius, base.tendon.spool_radius);
+    // the held ones were not searched, the others were, and the best of them moved
+    assert_eq!(cal.parameters.len(), PARAMETERS.len() - 2);
+    assert!(cal
+        .parameters
+        .iter()
+        .all(|p| !opts.hold.iter().any(|k| k == p.key)));
+    assert!(
+        cal.loss_fitted < cal.loss_initial,
+        "{} -> {}",
+        cal.loss_initial,
+        cal.loss_fitted
+    );
+    assert_ne!(cal.fitted, cal.initial);
     opts.hold = vec!["tendon.length".into()];
     let e = calibrate(
         &base,

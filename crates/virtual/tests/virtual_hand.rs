@@ -332,7 +332,14 @@ fn live_recognizes_the_object_in_the_virtual_hand() {
 fn record_appends_episodes_and_an_interruption_keeps_them() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rec.parquet");
-    let (v, clock) = virtual_hand("cyl30", 2, FaultPlan::default());
+    // On the unfitted hand, as the live-loop tests: a test of the recorder, whose 40-step
+    // episode must not drop (fit 24 drops this cyl30 one state before the plan's end).
+    let (v, clock) = virtual_hand_cfg(
+        "cyl30",
+        2,
+        FaultPlan::default(),
+        proprio_sim::SimConfig::unfitted("").unwrap(),
+    );
     let mut hand = connect(&v, &clock);
     let mut opts = RecordOptions {
         label: "cyl30".into(),
@@ -648,7 +655,14 @@ fn a_load_above_the_limit_stops_pulling() {
 #[test]
 fn a_grasp_that_never_reaches_the_load_is_no_grasp() {
     // An empty hand: the fingers close (they load up only once fully flexed, later than this).
-    let (v, clock) = virtual_hand("none", 0, FaultPlan::default());
+    // On the unfitted hand, without the gearbox's and the routing's friction: on fit 24 those
+    // load the empty fingers' actuators up to the grasp's load as they close.
+    let (v, clock) = virtual_hand_cfg(
+        "none",
+        0,
+        FaultPlan::default(),
+        proprio_sim::SimConfig::unfitted("").unwrap(),
+    );
     let mut hand = connect(&v, &clock);
     let stop = AtomicBool::new(false);
     let cfg = GraspProcedure {
