@@ -5,7 +5,9 @@ use std::path::Path;
 
 use proprio_data::io::{read_dataset, write_parquet, CsvColumns, ReadOptions};
 use proprio_data::{Channel, Dataset, Episode, Role};
-use proprio_sim::calibrate::{calibrate, select_episodes, CalibrationOptions, PARAMETERS};
+use proprio_sim::calibrate::{
+    calibrate, select_episodes, Calibration, CalibrationOptions, PARAMETERS,
+};
 use proprio_sim::fidelity::{fidelity, gain, nrmse};
 use proprio_sim::replay::{replay, ReplayColumns, ReplayOptions};
 use proprio_sim::{openhand_objects, paper_objects, SimConfig};
@@ -275,6 +277,22 @@ fn fidelity_of_a_tiny_pair_matches_numbers_computed_by_hand() {
 }
 
 /// A calibration small enough for a test: 25 steps without sensor noise, a wide first step.
+/// A calibration of the six OpenHand objects' replays with no progress callback.
+fn quietly(
+    base: &SimConfig,
+    fit: &Dataset,
+    opts: &CalibrationOptions,
+) -> Result<Calibration, proprio_sim::SimError> {
+    calibrate(
+        base,
+        fit,
+        &ReplayColumns::openhand(),
+        &openhand_objects(),
+        opts,
+        &mut |_, _| {},
+    )
+}
+
 fn tiny_calibration(generations: usize, population: usize) -> CalibrationOptions {
     CalibrationOptions {
         generations,
@@ -293,7 +311,6 @@ fn tiny_calibration(generations: usize, population: usize) -> CalibrationOptions
 fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     let real = recording();
     let fit = real.subset(&[0, 3]);
-    let cols = ReplayColumns::openhand();
     let base = SimConfig::from_toml_overrides(
         // the routing dragging, so that the searched parameters have somewhere better to go
         "[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n[finger]\njoint_friction_per_tension = 0.003\n",
@@ -308,15 +325,7 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
         ..tiny_calibration(3, 6)
     };
     assert_eq!(opts.searched().unwrap().len(), PARAMETERS.len() - 2);
-    let cal = calibrate(
-        &base,
-        &fit,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let cal = quietly(&base, &fit, &opts).unwrap();
     let fitted = cal.config(&base).unwrap();
     assert_eq!(fitted.tendon.stiffness, 3500.0);
     assert_eq!(fitted.finger.joint_friction_per_tension, 0.003);
@@ -334,16 +343,7 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     );
     assert_ne!(cal.fitted, cal.initial);
     opts.hold = vec!["tendon.length".into()];
-    let e = calibrate(
-        &base,
-        &fit,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &mut |_, _| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = quietly(&base, &fit, &opts).unwrap_err().to_string();
     assert!(
         e.contains("cannot hold `tendon.length`") && e.contains("tendon.stiffness"),
         "{e}"
@@ -384,30 +384,13 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
     );
     assert_eq!(cal.cached, 0);
     // run again: every point comes from the cache and the result is the same
-    let again = calibrate(
-        &base,
-        &fit,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let again = quietly(&base, &fit, &opts).unwrap();
     assert_eq!(again.cached, again.evaluations);
     assert_eq!(again.fitted, cal.fitted);
     assert_eq!(again.loss_fitted, cal.loss_fitted);
     // the same cache for other fit episodes is refused instead of handing back their losses
     let other = real.subset(&[1, 4]);
-    let e = calibrate(
-        &base,
-        &other,
-        &cols,
-        &openhand_objects(),
-        &opts,
-        &mut |_, _| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let e = quietly(&base, &other, &opts).unwrap_err().to_string();
     assert!(e.contains("other settings"), "{e}");
 }
 
