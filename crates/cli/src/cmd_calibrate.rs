@@ -89,10 +89,8 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     let base = load_config(args.config.as_deref())?;
     let fit_plans = parse_plans(&args.fit_plans).context("--fit-plans")?;
     let check_plans = parse_plans(&args.check_plans).context("--check-plans")?;
-    for (flag, n) in [
-        ("--steps", args.steps),
-        ("--check-steps", args.check_steps.unwrap_or(2)),
-    ] {
+    let check_steps = args.check_steps.unwrap_or(args.steps);
+    for (flag, n) in [("--steps", args.steps), ("--check-steps", check_steps)] {
         anyhow::ensure!(n >= 2, "{flag}: at least 2 steps are compared, got {n}");
     }
     // a held key that is not a parameter is refused before the recording is read
@@ -114,7 +112,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         noise: true,
     };
     let check_opts = ReplayOptions {
-        steps: args.check_steps.unwrap_or(args.steps),
+        steps: check_steps,
         ..replay_opts.clone()
     };
     let (base, measured) = measure(&base, &fit, &cols, args.steps)?;

@@ -70,11 +70,11 @@ const fn p(key: &'static str, lo: f64, hi: f64, log: bool) -> Parameter {
 pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 
 /// The parameters the calibration fits: the `[CAL]` ones of `config/default.toml` (the tendon's
-/// routing friction and creep, the open stops, the gearbox's friction among them) and those the
-/// contact physics needs (pad friction, contact compliance, joint friction), and the camera
-/// transform (offset and rotation; since fit 21 also the open stops, the routing's creep and the
-/// camera's rotation). Not searched: the servo's P gain, which [`servo_p_gain`] identifies
-/// directly, and the per-object `replay.yaw_offsets` (0: the markers sit square on the objects).
+/// routing friction and creep, the open stops, the gearbox's friction among them), those the
+/// contact physics needs (pad friction, contact compliance, joint friction) and the camera
+/// transform (offset and rotation). The open stops, the creep and the rotation joined with fit
+/// 21. Not searched: the servo's P gain, which [`servo_p_gain`] identifies directly, and the
+/// per-object `replay.yaw_offsets` (0: the markers sit square on the objects).
 pub const PARAMETERS: [Parameter; 21] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
