@@ -352,7 +352,8 @@ impl Hand {
     /// With it, the tendon is two halves of stiffness 2k joined at the routing: the slip moves
     /// (quasi-statically, to the tension ratio's limit) only when the spool-side tension leaves
     /// `[T_f·e^−μφ, T_f·e^μφ]`, so a spool that winds back a little unloads the actuator while
-    /// the finger still presses.
+    /// the finger still presses; with `tendon.routing_creep_rate` the slip also relaxes towards
+    /// equal tension of both halves at that rate, so the finger follows some time later.
     fn tendon_tensions(&mut self, i: usize, st: &FingerState, k: f64, c: f64) -> (f64, f64) {
         let (e, ed) = self.stretch_of(i, st);
         let mu = self.cfg.tendon.routing_friction;
