@@ -170,8 +170,9 @@ fn soak_record(n_record: usize, dir: &Path) -> String {
             let ep = ds.episodes.iter().find(|e| &e.id == id).expect(id);
             assert_eq!(ep.len(), *states, "{id}");
             assert!(
-                // `EndReason::Dropped` is written `drop`
-                matches!(ep.get("end_reason"), Some("steps") | Some("drop")),
+                [EndReason::PlanEnded, EndReason::Dropped]
+                    .iter()
+                    .any(|r| ep.get("end_reason") == Some(r.as_str())),
                 "{id}: {:?}",
                 ep.get("end_reason")
             );

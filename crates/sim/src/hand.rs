@@ -104,7 +104,7 @@ pub struct Hand {
     /// whose friction follows the tendon's tension; `None` for impulse joints. Links, not degree
     /// of freedom indices: rapier renumbers a multibody's degrees of freedom when its fixed root
     /// drops its own at the first step.
-    joint_dofs: Option<[MultibodyLinkId; 4]>,
+    joint_links: Option<[MultibodyLinkId; 4]>,
     /// Simulated time, s.
     pub time: f64,
     q_open: [f64; 2],
@@ -279,11 +279,11 @@ impl Hand {
         );
         let f1 = build_finger(&mut world, &cfg, palm, 1.0);
         let f2 = build_finger(&mut world, &cfg, palm, -1.0);
-        // The finger joints' degrees of freedom in their multibodies (finger 1 proximal, distal,
+        // The finger joints' links in their multibodies (finger 1 proximal, distal,
         // finger 2 …), for multibody joints: their viscous damping (implicit; it replaces
         // rapier's default of 0.1 N·m·s/rad, 100× the finger's) and dry friction (MuJoCo's
         // `frictionloss`), set here and, where it follows the tension, every step.
-        let joint_dofs = (cfg.sim.finger_joints == FingerJoints::Multibody).then(|| {
+        let joint_links = (cfg.sim.finger_joints == FingerJoints::Multibody).then(|| {
             [f1.proximal, f1.distal, f2.proximal, f2.distal].map(|b| {
                 let mbj = &mut world.multibody_joints;
                 let link = *mbj.rigid_body_link(b).expect("a finger link");
@@ -298,7 +298,7 @@ impl Hand {
         });
         let actuators = [Actuator::new(&cfg.actuator), Actuator::new(&cfg.actuator)];
         Hand {
-            joint_dofs,
+            joint_links,
             q_open: [cfg.finger.rest_angle_proximal, cfg.finger.rest_angle_distal],
             cfg,
             world,
@@ -452,10 +452,10 @@ impl Hand {
     /// tendon tension (`finger.joint_friction_per_tension`; nothing to do when that is 0).
     fn set_joint_friction(&mut self) {
         let f = &self.cfg.finger;
-        let (Some(dofs), true) = (self.joint_dofs, f.joint_friction_per_tension > 0.0) else {
+        let (Some(links), true) = (self.joint_links, f.joint_friction_per_tension > 0.0) else {
             return;
         };
-        for (j, link) in dofs.into_iter().enumerate() {
+        for (j, link) in links.into_iter().enumerate() {
             let friction = f.joint_friction + f.joint_friction_per_tension * self.tension[j / 2];
             let mb = self
                 .world

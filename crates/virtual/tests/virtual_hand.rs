@@ -32,6 +32,13 @@ fn virtual_hand(object: &str, seed: u64, faults: FaultPlan) -> (VirtualHand, Arc
     virtual_hand_cfg(object, seed, faults, proprio_sim::SimConfig::default())
 }
 
+/// The same on the hand before its fit (`SimConfig::unfitted`), for tests of the session logic
+/// whose premises (no drop, no load without an object) the fitted hand's frictions change.
+fn unfitted_virtual_hand(object: &str, seed: u64) -> (VirtualHand, Arc<SimulatedClock>) {
+    let sim = proprio_sim::SimConfig::unfitted("").unwrap();
+    virtual_hand_cfg(object, seed, FaultPlan::default(), sim)
+}
+
 fn virtual_hand_cfg(
     object: &str,
     seed: u64,
@@ -334,12 +341,7 @@ fn record_appends_episodes_and_an_interruption_keeps_them() {
     let out = dir.path().join("rec.parquet");
     // On the unfitted hand, as the live-loop tests: a test of the recorder, whose 40-step
     // episode must not drop (fit 24 drops this cyl30 one state before the plan's end).
-    let (v, clock) = virtual_hand_cfg(
-        "cyl30",
-        2,
-        FaultPlan::default(),
-        proprio_sim::SimConfig::unfitted("").unwrap(),
-    );
+    let (v, clock) = unfitted_virtual_hand("cyl30", 2);
     let mut hand = connect(&v, &clock);
     let mut opts = RecordOptions {
         label: "cyl30".into(),
@@ -657,12 +659,7 @@ fn a_grasp_that_never_reaches_the_load_is_no_grasp() {
     // An empty hand: the fingers close (they load up only once fully flexed, later than this).
     // On the unfitted hand, without the gearbox's and the routing's friction: on fit 24 those
     // load the empty fingers' actuators up to the grasp's load as they close.
-    let (v, clock) = virtual_hand_cfg(
-        "none",
-        0,
-        FaultPlan::default(),
-        proprio_sim::SimConfig::unfitted("").unwrap(),
-    );
+    let (v, clock) = unfitted_virtual_hand("none", 0);
     let mut hand = connect(&v, &clock);
     let stop = AtomicBool::new(false);
     let cfg = GraspProcedure {
