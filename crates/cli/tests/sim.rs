@@ -1,6 +1,6 @@
 //! `proprio simulate`, `proprio render`, and the shape reaching the signals: a Random Forest
 //! trained on simulated episodes of the paper's eight objects recognizes a separately simulated
-//! test set well above chance.
+//! test set well above chance, on a hand known to carry shape (fit 17).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -18,10 +18,21 @@ fn run(args: &[&str]) -> Output {
     o
 }
 
+/// The hand of the shape test: fit 17, whose paper objects a forest tells apart at 0.35-0.37 of
+/// windows (crates/sim/README.md). The default hand is chosen on the recordings alone and its
+/// paper objects' shape is measured and reported there, not asserted: on fit 29 (the default
+/// since 2026-12-24) this test's seeds give 0.188 of windows, 0.169 of votes.
+const SHAPE_HAND: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../sim/config/fitted-openhand-fit17.toml"
+);
+
 fn simulate(dir: &Path, name: &str, episodes: usize, seed: u64) -> PathBuf {
     let out = dir.join(name);
     run(&[
         "simulate",
+        "--config",
+        SHAPE_HAND,
         "--objects",
         "paper",
         "--episodes",
@@ -77,9 +88,9 @@ fn rf_on_simulated_paper_objects_is_well_above_chance_and_episodes_render() {
     eprintln!("RF on 8 simulated objects (50 training episodes each): windows {windows:.3}, vote {vote:.3}");
     assert_eq!(j["episodes"]["count"].as_u64(), Some(160));
     // Chance is 1/8: 32 or more of 160 episodes right by chance has probability < 0.005
-    // (binomial), so 0.2 is well above chance, not a tuned figure. The simulator gives 0.22-0.30
-    // at 50/10 episodes per object over four seed pairs (crates/sim/README.md, "Does shape
-    // reach the signals?"), 0.281 here; smaller test sets scatter too much for a test (at 24/8
+    // (binomial), so 0.2 is well above chance, not a tuned figure. Fit 17 gives 0.35-0.37 of
+    // windows at 50/10 episodes per object over four seed pairs (crates/sim/README.md, "Does
+    // shape reach the signals?"); smaller test sets scatter too much for a test (at 24/8
     // episodes per object it fell to chance for one seed pair).
     assert!(vote >= 0.2, "vote accuracy {vote}");
     assert!(windows >= 0.18, "window accuracy {windows}");

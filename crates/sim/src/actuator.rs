@@ -82,6 +82,7 @@ pub struct Actuator {
     inertia: f64,
     friction: f64,
     friction_load: f64,
+    backdrive_ratio: f64,
 }
 
 impl Actuator {
@@ -101,6 +102,7 @@ impl Actuator {
             inertia: a.rotor_inertia,
             friction: a.gear_friction,
             friction_load: a.gear_friction_load,
+            backdrive_ratio: a.gear_backdrive_ratio,
         }
     }
 
@@ -115,12 +117,20 @@ impl Actuator {
         self.profile += (self.goal - self.profile).clamp(-dv, dv);
         let u = (self.kp * (self.profile - self.theta)).clamp(-1.0, 1.0);
         let drive = self.stall_torque * u;
-        let friction = self.friction + self.friction_load * load.abs();
+        let held = drive.clamp(-self.torque_limit, self.torque_limit);
+        // The friction that would stop the shaft within this step.
+        let needed = held - load + self.inertia * self.omega / dt;
+        // The mesh's load-dependent loss differs with the direction of the power flow: the motor
+        // driving the load (the shaft turns against it) or the load driving the motor (it turns
+        // the way the tendon pulls, as a finger opens under tension).
+        let per_load = if needed * load >= 0.0 {
+            self.friction_load
+        } else {
+            self.friction_load * self.backdrive_ratio
+        };
+        let friction = self.friction + per_load * load.abs();
         if friction > 0.0 {
-            // The friction that would stop the shaft within this step: the shaft sticks if the
-            // gearbox can give it.
-            let held = drive.clamp(-self.torque_limit, self.torque_limit);
-            let needed = held - load + self.inertia * self.omega / dt;
+            // the shaft sticks if the gearbox can give the friction that stops it
             if needed.abs() <= friction {
                 self.omega = 0.0;
                 self.torque = held;
@@ -232,5 +242,37 @@ mod tests {
         }
         assert_eq!(a.theta, theta);
         assert!(a.torque > 0.1 + 0.01);
+    }
+
+    #[test]
+    fn the_backdriven_gearbox_loses_its_own_share_of_the_load() {
+        // Closing against a 0.3 N·m load, then opening under it, with only the mesh's
+        // load-dependent loss (0.5 per N·m): closing gives load · (1 + 0.5) whatever the
+        // backdrive ratio, opening load · (1 − 0.5 · ratio).
+        for (ratio, opening) in [(1.0, 0.15), (0.4, 0.24), (0.0, 0.3)] {
+            let mut cfg = SimConfig::default();
+            cfg.actuator.gear_friction = 0.0;
+            cfg.actuator.gear_friction_load = 0.5;
+            cfg.actuator.gear_backdrive_ratio = ratio;
+            let mut a = Actuator::new(&cfg.actuator);
+            a.goal = 0.1;
+            for _ in 0..5000 {
+                a.step(0.001, 0.3);
+            }
+            assert!(
+                (a.torque - 0.45).abs() < 0.01,
+                "ratio {ratio}, closing: {}",
+                a.torque
+            );
+            a.goal -= 0.1;
+            for _ in 0..5000 {
+                a.step(0.001, 0.3);
+            }
+            assert!(
+                (a.torque - opening).abs() < 0.01,
+                "ratio {ratio}, opening: {} (expected {opening})",
+                a.torque
+            );
+        }
     }
 }

@@ -73,9 +73,9 @@ pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 /// routing friction and creep, the open stops, the gearbox's friction among them), those the
 /// contact physics needs (pad friction, contact compliance, joint friction) and the camera
 /// transform (offset and rotation). The open stops, the creep and the rotation joined with fit
-/// 21. Not searched: the servo's P gain, which [`servo_p_gain`] identifies directly, and the
+/// 21, the gearbox's friction while backdriven with fit 26. Not searched: the servo's P gain, which [`servo_p_gain`] identifies directly, and the
 /// per-object `replay.yaw_offsets` (0: the markers sit square on the objects).
-pub const PARAMETERS: [Parameter; 21] = [
+pub const PARAMETERS: [Parameter; 22] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
     p("tendon.routing_friction", 0.0, 1.5, false),
@@ -92,6 +92,7 @@ pub const PARAMETERS: [Parameter; 21] = [
     p("finger.joint_friction_per_tension", 0.0, 0.01, false),
     p("actuator.gear_friction", 0.0, 0.4, false),
     p("actuator.gear_friction_load", 0.0, 0.9, false),
+    p("actuator.gear_backdrive_ratio", 0.0, 2.0, false),
     p("sim.contact_frequency", 50.0, 5000.0, true),
     p("hand.base_separation", 0.055, 0.085, false),
     p("replay.camera_dx", -0.01, 0.01, false),
@@ -1144,6 +1145,7 @@ mod tests {
             include_str!("../config/fitted-openhand-fit16.toml"),
             include_str!("../config/fitted-openhand-fit17.toml"),
             include_str!("../config/fitted-openhand-fit24.toml"),
+            include_str!("../config/fitted-openhand-fit29.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
@@ -1153,15 +1155,21 @@ mod tests {
         }
     }
 
-    /// The default hand is fit 24, value for value: the file that says how it was fitted and
-    /// the defaults cannot drift apart.
+    /// The default hand is fit 29, value for value: the file that says how it was fitted and
+    /// the defaults cannot drift apart. Fit 29 is fit 24 but for the backdrive ratio.
     #[test]
-    fn the_default_hand_is_fit_24() {
+    fn the_default_hand_is_fit_29() {
         let fit =
-            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit24.toml"))
+            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit29.toml"))
                 .unwrap();
         assert_eq!(fit, SimConfig::default());
         assert_ne!(fit, SimConfig::unfitted("").unwrap());
+        let mut fit24 =
+            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit24.toml"))
+                .unwrap();
+        assert_eq!(fit24.actuator.gear_backdrive_ratio, 1.0);
+        fit24.actuator.gear_backdrive_ratio = fit.actuator.gear_backdrive_ratio;
+        assert_eq!(fit24, fit);
     }
 
     /// The fits since fit 16 name every calibrated parameter, so that a later default cannot
@@ -1174,6 +1182,7 @@ mod tests {
             include_str!("../config/fitted-openhand-fit16.toml"),
             include_str!("../config/fitted-openhand-fit17.toml"),
             include_str!("../config/fitted-openhand-fit24.toml"),
+            include_str!("../config/fitted-openhand-fit29.toml"),
         ] {
             let v: toml::Value = toml::from_str(text).unwrap();
             for p in PARAMETERS {

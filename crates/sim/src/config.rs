@@ -113,8 +113,14 @@ pub struct ActuatorSection {
     pub rotor_inertia: f64,
     /// Coulomb friction of the gearbox at the output shaft (N·m), constant part.
     pub gear_friction: f64,
-    /// Gearbox friction per N·m of load torque (the gear mesh's load-dependent loss).
+    /// Gearbox friction per N·m of load torque (the gear mesh's load-dependent loss) while the
+    /// motor drives the load.
     pub gear_friction_load: f64,
+    /// The load-dependent friction while the load drives the motor (the tendon turns the shaft
+    /// open), as a multiple of `gear_friction_load`; 1 (the default, and every fit before fit
+    /// 26): the same both ways.
+    #[serde(default = "unity")]
+    pub gear_backdrive_ratio: f64,
     pub counts_per_turn: u32,
     pub current_per_count: f64,
     pub normalized_travel: f64,
@@ -373,6 +379,10 @@ impl SimConfig {
                 "actuator.gear_friction_load",
                 self.actuator.gear_friction_load,
             ),
+            (
+                "actuator.gear_backdrive_ratio",
+                self.actuator.gear_backdrive_ratio,
+            ),
             ("tendon.routing_friction", self.tendon.routing_friction),
             ("tendon.routing_creep_rate", self.tendon.routing_creep_rate),
         ] {
@@ -443,4 +453,8 @@ mod tests {
 
 fn one() -> usize {
     1
+}
+
+fn unity() -> f64 {
+    1.0
 }

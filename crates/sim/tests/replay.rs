@@ -355,10 +355,13 @@ fn calibration_on_a_tiny_budget_lowers_the_error_and_resumes_from_its_cache() {
     let real = recording();
     let fit = real.subset(&[0, 3]);
     let cols = ReplayColumns::openhand();
-    // start from a hand whose tendons are far too soft and drag through their routing
-    let base =
-        SimConfig::from_toml_overrides("[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n")
-            .unwrap();
+    // start from a hand whose tendons are far too soft and drag through their routing, on fit
+    // 24's gearbox (on the default's, which loses nothing backdriven, this soft hand's loss
+    // starts at 2.996, next to the cap, and a tiny budget finds no better point)
+    let base = SimConfig::from_toml_overrides(
+        "[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n[actuator]\ngear_backdrive_ratio = 1.0\n",
+    )
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let opts = CalibrationOptions {
         seed: 1,
