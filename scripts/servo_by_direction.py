@@ -15,7 +15,9 @@ import sys
 import numpy as np
 import pandas as pd
 
-COUNTS = 0.75 * 4096  # Present Position counts per normalised unit (the T42's travel)
+# Present Position counts per normalised unit: actuator.normalized_travel (0.75 turn, measured
+# from the recordings' quantum) × counts_per_turn, as in crates/sim/config/default.toml
+COUNTS = 0.75 * 4096
 CLOSING_SIGN = {1: -1, 2: 1}  # the recorded sign of each actuator's closing effort
 
 
@@ -42,12 +44,20 @@ def report(name, d):
 
 
 def main():
+    usage = 'usage: servo_by_direction.py REC [--plans A-B] R.parquet [R2.parquet ...]'
+    if len(sys.argv) < 2:
+        sys.exit(usage)
     args = sys.argv[2:]
     real = pd.read_csv(sys.argv[1])
     if args[:1] == ['--plans']:
-        lo, hi = map(int, args[1].split('-'))
+        try:
+            lo, hi = map(int, args[1].split('-'))
+        except (IndexError, ValueError):
+            sys.exit(f'--plans wants a range of plan numbers such as 1-6\n{usage}')
         real = real[real.plan.between(lo, hi)]
         args = args[2:]
+        if real.empty:
+            sys.exit(f'no recorded episode of plans {lo}-{hi} in {sys.argv[1]}')
     sims = [(f.split('/')[-1], pd.read_parquet(f)) for f in args]
     ids = set(real.episode) & (set(sims[0][1].episode) if sims else set(real.episode))
     report('recording', states(real, ids))

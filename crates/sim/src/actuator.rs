@@ -118,7 +118,7 @@ impl Actuator {
         let u = (self.kp * (self.profile - self.theta)).clamp(-1.0, 1.0);
         let drive = self.stall_torque * u;
         let held = drive.clamp(-self.torque_limit, self.torque_limit);
-        // The friction that would stop the shaft within this step.
+        // The torque the gearbox's friction must give to stop the shaft within this step.
         let needed = held - load + self.inertia * self.omega / dt;
         // The mesh's load-dependent loss differs with the direction of the power flow: the motor
         // driving the load (the shaft turns against it) or the load driving the motor (it turns

@@ -73,8 +73,10 @@ pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 /// routing friction and creep, the open stops, the gearbox's friction among them), those the
 /// contact physics needs (pad friction, contact compliance, joint friction) and the camera
 /// transform (offset and rotation). The open stops, the creep and the rotation joined with fit
-/// 21, the gearbox's friction while backdriven with fit 26. Not searched: the servo's P gain, which [`servo_p_gain`] identifies directly, and the
-/// per-object `replay.yaw_offsets` (0: the markers sit square on the objects).
+/// 21, the gearbox's backdrive ratio with fit 26 (fit 29 sets it outside the search, from the lag
+/// while opening: CALIBRATION.md). Not searched: the servo's P gain, which [`servo_p_gain`]
+/// identifies directly, and the per-object `replay.yaw_offsets` (0: the markers sit square on
+/// the objects).
 pub const PARAMETERS: [Parameter; 22] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
