@@ -117,13 +117,14 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
     };
     let (base, measured) = measure(&base, &fit, &cols, args.steps)?;
     eprintln!(
-        "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {:.2} counts, position noise σ {:.2} counts, servo lag {:.4} rad/N·m (Position P Gain {:.0}), travel {}",
+        "fit: {} episodes of plans {}; check: {} episodes of plans {}; from the recordings: current noise σ {:.2} counts, position noise σ {:.2} counts ({}), servo lag {:.4} rad/N·m (Position P Gain {:.0}), travel {}",
         fit.len(),
         fit_plans.join(","),
         check.len(),
         check_plans.join(","),
-        measured.current_noise_counts,
-        measured.position_noise_counts,
+        measured.noise.current_counts,
+        measured.noise.position_counts,
+        measured.noise.source(),
         measured.lag_per_torque,
         measured.position_p_gain,
         measured.normalized_travel.map_or_else(
@@ -178,7 +179,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
          # camera_mirror_x: loss {:.4} unmirrored, {:.4} mirrored -> {}\n\
          # check plans, median NRMSE before: {}\n\
          # check plans, median NRMSE after:  {}\n\
-         # sensor noise from the recordings' second differences; servo P gain from their lag per load\n",
+         # sensor noise from the recordings' second differences ({}); servo P gain from their lag per load\n",
         command.join(" "),
         args.real.display(),
         fit.len(),
@@ -202,6 +203,7 @@ pub fn calibrate(args: &CalibrateArgs) -> anyhow::Result<()> {
         cal.camera_mirror_x,
         med(&before),
         med(&after),
+        measured.noise.source(),
     );
     // the file must load as a configuration before it is written
     let body = cal

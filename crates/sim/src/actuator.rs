@@ -13,6 +13,13 @@
 //! stays still while `|τ − τ_load|` is within `F`, and slides against `F` beyond it. So a held
 //! shaft's present current is the position loop's, set by its error, anywhere within
 //! `τ_load ± F`: high while closing, low while opening, as on the real servos.
+//!
+//! While the motor drives the load, the friction follows a Stribeck curve,
+//! `F(ω) = F·(1 + (s − 1)·exp(−(ω/ω_s)²))` with the breakaway ratio `s`
+//! (`actuator.gear_static_ratio`) and the Stribeck speed `ω_s` (`actuator.gear_stribeck_speed`):
+//! a shaft at rest or barely turning meets up to `s·F`, so one that a relaxing tendon would let
+//! creep forward stays put. While the tendon drives the shaft (opening), it slides against `F`
+//! alone. `s = 1` is one Coulomb friction, the model of every fit before fit 32.
 
 use std::f64::consts::TAU;
 
@@ -83,6 +90,8 @@ pub struct Actuator {
     friction: f64,
     friction_load: f64,
     backdrive_ratio: f64,
+    static_ratio: f64,
+    stribeck_speed: f64,
 }
 
 impl Actuator {
@@ -103,6 +112,8 @@ impl Actuator {
             friction: a.gear_friction,
             friction_load: a.gear_friction_load,
             backdrive_ratio: a.gear_backdrive_ratio,
+            static_ratio: a.gear_static_ratio,
+            stribeck_speed: a.gear_stribeck_speed,
         }
     }
 
@@ -123,12 +134,25 @@ impl Actuator {
         // The mesh's load-dependent loss differs with the direction of the power flow: the motor
         // driving the load (the shaft turns against it) or the load driving the motor (it turns
         // the way the tendon pulls, as a finger opens under tension).
-        let per_load = if needed * load >= 0.0 {
+        let driving = needed * load >= 0.0;
+        let per_load = if driving {
             self.friction_load
         } else {
             self.friction_load * self.backdrive_ratio
         };
-        let friction = self.friction + per_load * load.abs();
+        // Stribeck: the friction rises from its sliding value towards the breakaway value as the
+        // shaft slows, and is the breakaway value at rest.
+        let stiction = if !driving {
+            0.0
+        } else if self.omega == 0.0 {
+            1.0
+        } else if self.stribeck_speed > 0.0 {
+            (-(self.omega / self.stribeck_speed).powi(2)).exp()
+        } else {
+            0.0
+        };
+        let friction =
+            (self.friction + per_load * load.abs()) * (1.0 + (self.static_ratio - 1.0) * stiction);
         if friction > 0.0 {
             // the shaft sticks if the gearbox can give the friction that stops it
             if needed.abs() <= friction {
@@ -211,6 +235,7 @@ mod tests {
         let mut cfg = SimConfig::default();
         cfg.actuator.gear_friction = 0.2;
         cfg.actuator.gear_friction_load = 0.0;
+        cfg.actuator.gear_static_ratio = 1.0; // one Coulomb friction
         let mut a = Actuator::new(&cfg.actuator);
         // Hold a 0.3 N·m load: the shaft settles where the drive is within the friction band.
         a.goal = 0.1;
@@ -254,6 +279,7 @@ mod tests {
             cfg.actuator.gear_friction = 0.0;
             cfg.actuator.gear_friction_load = 0.5;
             cfg.actuator.gear_backdrive_ratio = ratio;
+            cfg.actuator.gear_static_ratio = 1.0;
             let mut a = Actuator::new(&cfg.actuator);
             a.goal = 0.1;
             for _ in 0..5000 {
@@ -274,5 +300,78 @@ mod tests {
                 a.torque
             );
         }
+    }
+
+    #[test]
+    fn a_shaft_at_rest_holds_until_its_breakaway_friction() {
+        // Close against 0.3 N·m with 0.2 N·m of sliding friction: the shaft comes to rest at the
+        // sliding edge, drive = 0.5. Then the tendon relaxes to 0.25 N·m: with one friction
+        // (ratio 1) the shaft slides on until the drive is 0.45; with a breakaway friction twice
+        // the sliding one it stays where it is, and the current with it.
+        // (A shaft that comes to rest at the sliding edge may creep on at a vanishing speed: the
+        // Stribeck speed counts it as at rest.)
+        for (ratio, moves) in [(1.0, true), (2.0, false)] {
+            let mut cfg = SimConfig::default();
+            cfg.actuator.gear_friction = 0.2;
+            cfg.actuator.gear_friction_load = 0.0;
+            cfg.actuator.gear_static_ratio = ratio;
+            cfg.actuator.gear_stribeck_speed = 0.01;
+            let mut a = Actuator::new(&cfg.actuator);
+            a.goal = 0.2;
+            for _ in 0..5000 {
+                a.step(0.001, 0.3);
+            }
+            assert!(a.omega.abs() < 1e-9, "ratio {ratio}: at rest, {}", a.omega);
+            assert!((a.torque - 0.5).abs() < 0.02, "ratio {ratio}: {}", a.torque);
+            let theta = a.theta;
+            for _ in 0..5000 {
+                a.step(0.001, 0.25);
+            }
+            assert_eq!(
+                a.theta != theta,
+                moves,
+                "ratio {ratio}: {} → {}",
+                theta,
+                a.theta
+            );
+            let expect = if moves { 0.45 } else { 0.5 };
+            assert!(
+                (a.torque - expect).abs() < 0.02,
+                "ratio {ratio}: current {} (expected {expect})",
+                a.torque
+            );
+        }
+    }
+
+    #[test]
+    fn a_slow_shaft_meets_more_friction_than_a_fast_one() {
+        // Ramping the goal against 0.3 N·m with 0.1 N·m of sliding friction: the mean current
+        // over the ramp with a breakaway twice the sliding friction, less the one with a single
+        // friction. Far below the Stribeck speed the shaft meets (nearly) the breakaway friction,
+        // 0.1 N·m more; far above it, the sliding friction alone.
+        let mean_torque = |ratio: f64, speed: f64| {
+            let mut cfg = SimConfig::default();
+            cfg.actuator.gear_friction = 0.1;
+            cfg.actuator.gear_friction_load = 0.0;
+            cfg.actuator.gear_static_ratio = ratio;
+            cfg.actuator.gear_stribeck_speed = 0.05;
+            let mut a = Actuator::new(&cfg.actuator);
+            let (n, dt) = (4000, 0.001);
+            let mut sum = 0.0;
+            // the first half of the ramp brings the shaft from resting against the load to
+            // closing; the second half is measured
+            for i in 0..2 * n {
+                a.goal += speed * dt;
+                a.step(dt, 0.3);
+                if i >= n {
+                    sum += a.torque;
+                }
+            }
+            sum / n as f64
+        };
+        let slow = mean_torque(2.0, 0.005) - mean_torque(1.0, 0.005);
+        let fast = mean_torque(2.0, 0.5) - mean_torque(1.0, 0.5);
+        assert!(slow > 0.07, "slow: {slow}");
+        assert!(fast.abs() < 0.02, "fast: {fast}");
     }
 }

@@ -74,10 +74,10 @@ pub const POSE_CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 /// contact physics needs (pad friction, contact compliance, joint friction) and the camera
 /// transform (offset and rotation). The open stops, the creep and the rotation joined with fit
 /// 21, the gearbox's backdrive ratio with fit 26 (fit 29 sets it outside the search, from the lag
-/// while opening: CALIBRATION.md). Not searched: the servo's P gain, which [`servo_p_gain`]
-/// identifies directly, and the per-object `replay.yaw_offsets` (0: the markers sit square on
-/// the objects).
-pub const PARAMETERS: [Parameter; 22] = [
+/// while opening: CALIBRATION.md), its breakaway ratio and Stribeck speed with fit 32. Not
+/// searched: the servo's P gain, which [`servo_p_gain`] identifies directly, and the per-object
+/// `replay.yaw_offsets` (0: the markers sit square on the objects).
+pub const PARAMETERS: [Parameter; 24] = [
     p("tendon.stiffness", 3000.0, 200000.0, true),
     p("tendon.spool_radius", 0.005, 0.012, false),
     p("tendon.routing_friction", 0.0, 1.5, false),
@@ -95,6 +95,8 @@ pub const PARAMETERS: [Parameter; 22] = [
     p("actuator.gear_friction", 0.0, 0.4, false),
     p("actuator.gear_friction_load", 0.0, 0.9, false),
     p("actuator.gear_backdrive_ratio", 0.0, 2.0, false),
+    p("actuator.gear_static_ratio", 1.0, 3.0, false),
+    p("actuator.gear_stribeck_speed", 0.0, 0.05, false),
     p("sim.contact_frequency", 50.0, 5000.0, true),
     p("hand.base_separation", 0.055, 0.085, false),
     p("replay.camera_dx", -0.01, 0.01, false),
@@ -349,36 +351,127 @@ pub fn evaluate(
 
 /// Sensor noise from the recordings' residuals: the σ of the current and of the position
 /// readings, in counts, from the second differences of every episode's first `steps` states
-/// (robust: 1.4826 · median |Δ²x| / √6, which white noise of σ gives, and smooth motion barely
-/// changes at 10 Hz).
+/// (robust: 1.4826 · median |Δ²x| / √6, which white noise of σ gives; of whole counts the
+/// grouped median, interpolated within its count), taken where the servo
+/// holds: over three readings whose target has not moved for [`HELD_STEPS`] steps, so the shaft
+/// and its current are still and what changes is the sensor. Over every step (what fits 1-30
+/// took) the motion at 10 Hz counts as noise: on the OpenHand recordings 3.63 current and 0.61
+/// position counts, where the held servos read the same position in 77 % of consecutive states
+/// (white noise of σ 0.61 before the rounding gives 42 %) and their current within a count or two
+/// (CALIBRATION.md, "Sensor noise where the servo holds"). Recordings with fewer than
+/// [`MIN_HELD_WINDOWS`] such windows per channel kind fall back to every step.
 pub fn sensor_noise(
     real: &Dataset,
     cols: &ReplayColumns,
     counts_per_normalized: f64,
     steps: usize,
-) -> Result<(f64, f64), SimError> {
+) -> Result<SensorNoise, SimError> {
     let ix = cols.indices(real, "recording", SimError::Calibration)?;
-    let (loads, angles) = (ix.torques, ix.angles);
+    let (loads, angles, targets) = (ix.torques, ix.angles, ix.targets);
+    // a target that moved by less than half a position count has not moved
+    let still = 0.5 / counts_per_normalized;
     let sigma = |chans: [usize; 2], scale: f64| {
-        let mut d2 = Vec::new();
+        let (mut held, mut all) = (Vec::new(), Vec::new());
         for e in &real.episodes {
-            for &c in &chans {
+            for (&c, &tc) in chans.iter().zip(&targets) {
                 let x: Vec<f64> = e.channel(c).take(steps + 1).collect();
-                d2.extend(
-                    x.windows(3)
-                        .map(|w| ((w[2] - 2.0 * w[1] + w[0]) * scale).abs()),
-                );
+                let tg: Vec<f64> = e.channel(tc).take(steps + 1).collect();
+                for t in 2..x.len() {
+                    let d2 = ((x[t] - 2.0 * x[t - 1] + x[t - 2]) * scale).abs();
+                    if !d2.is_finite() {
+                        continue;
+                    }
+                    all.push(d2);
+                    // the target unchanged from HELD_STEPS steps before the window to its end
+                    if t >= HELD_STEPS + 2
+                        && tg[t - HELD_STEPS - 2..=t]
+                            .windows(2)
+                            .all(|w| (w[1] - w[0]).abs() < still)
+                    {
+                        held.push(d2);
+                    }
+                }
             }
         }
-        d2.sort_by(f64::total_cmp);
-        if d2.is_empty() {
-            f64::NAN
-        } else {
-            1.4826 * d2[d2.len() / 2] / 6f64.sqrt()
-        }
+        let n = held.len();
+        let d2 = if n >= MIN_HELD_WINDOWS { held } else { all };
+        (1.4826 * median_abs(d2) / 6f64.sqrt(), n)
     };
-    Ok((sigma(loads, 1.0), sigma(angles, counts_per_normalized)))
+    // both kinds see the same targets, so the same held windows (but for unreadable values)
+    let (current_counts, held_windows) = sigma(loads, 1.0);
+    let (position_counts, _) = sigma(angles, counts_per_normalized);
+    Ok(SensorNoise {
+        current_counts,
+        position_counts,
+        held_windows,
+    })
 }
+
+/// The sensors' noise as [`sensor_noise`] reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SensorNoise {
+    /// σ of the current readings, counts.
+    pub current_counts: f64,
+    /// σ of the position readings, counts.
+    pub position_counts: f64,
+    /// Windows where the servos hold (of the current readings, both actuators): at least
+    /// [`MIN_HELD_WINDOWS`], the noise is read over them; fewer, over every step.
+    pub held_windows: usize,
+}
+
+impl SensorNoise {
+    /// Whether the noise was read where the servos hold (not over every step).
+    pub fn from_holds(&self) -> bool {
+        self.held_windows >= MIN_HELD_WINDOWS
+    }
+
+    /// Where the noise was read, in words (for `calibrate`'s report and its fit's provenance).
+    pub fn source(&self) -> String {
+        if self.from_holds() {
+            format!("where the servos hold, {} windows", self.held_windows)
+        } else {
+            format!(
+                "over every step: only {} windows where the servos hold",
+                self.held_windows
+            )
+        }
+    }
+}
+
+/// The median of non-negative values; of whole counts (every value within 0.05 of an integer:
+/// the readings' quantisation) the grouped median, interpolated within the class of width one
+/// count (half a count for 0) that holds it, so that it moves with the data instead of jumping
+/// between whole counts: held positions read the same count in about two windows of three,
+/// where the plain median is 0 or 1 by a few per cent either way.
+fn median_abs(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    if !v.iter().all(|x| (x - x.round()).abs() < 0.05) {
+        return v[v.len() / 2];
+    }
+    let half = v.len() as f64 / 2.0;
+    let mut below = 0usize;
+    let mut i = 0;
+    while i < v.len() {
+        let k = v[i].round();
+        let n = v[i..].iter().take_while(|x| x.round() == k).count();
+        if (below + n) as f64 >= half {
+            let (lo, width) = if k == 0.0 { (0.0, 0.5) } else { (k - 0.5, 1.0) };
+            return lo + width * (half - below as f64) / n as f64;
+        }
+        below += n;
+        i += n;
+    }
+    v[v.len() - 1]
+}
+
+/// Steps a target must have held before the three readings of a noise window (so the servo
+/// has come to rest: it settles within a step or two at 10 Hz).
+pub const HELD_STEPS: usize = 2;
+/// Held windows needed (per channel kind, over both actuators) to read the noise from holds.
+pub const MIN_HELD_WINDOWS: usize = 100;
 
 /// The turns per normalised position unit that the recorder used, from the quantum of its
 /// position readings: one Present Position count is `1 / (counts_per_turn · travel)` of a unit,
@@ -483,10 +576,8 @@ pub fn servo_p_gain(cfg: &SimConfig, lag_per_torque: f64) -> f64 {
 /// What the recordings tell without a fit: the sensors' noise and the servo's lag under load.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Measured {
-    /// σ of the current readings, counts ([`sensor_noise`]).
-    pub current_noise_counts: f64,
-    /// σ of the position readings, counts ([`sensor_noise`]).
-    pub position_noise_counts: f64,
+    /// The sensors' noise ([`sensor_noise`]).
+    pub noise: SensorNoise,
     /// The servo's lag per unit of load, rad per N·m ([`servo_lag_per_torque`]).
     pub lag_per_torque: f64,
     /// The Position P Gain that gives the simulated servo that lag ([`servo_p_gain`]).
@@ -513,14 +604,13 @@ pub fn measure(
     }
     let regs = crate::actuator::Registers::from_config(&cfg.actuator);
     let counts_per_normalized = regs.normalized_travel * regs.counts_per_turn as f64;
-    let (current_noise, position_noise) = sensor_noise(real, cols, counts_per_normalized, steps)?;
-    cfg.sensor.current_noise_counts = current_noise;
-    cfg.sensor.position_noise_counts = position_noise;
+    let noise = sensor_noise(real, cols, counts_per_normalized, steps)?;
+    cfg.sensor.current_noise_counts = noise.current_counts;
+    cfg.sensor.position_noise_counts = noise.position_counts;
     let lag = servo_lag_per_torque(real, cols, &cfg, steps)?;
     cfg.actuator.position_p_gain = servo_p_gain(&cfg, lag);
     let measured = Measured {
-        current_noise_counts: current_noise,
-        position_noise_counts: position_noise,
+        noise,
         lag_per_torque: lag,
         position_p_gain: cfg.actuator.position_p_gain,
         normalized_travel: travel,
@@ -643,11 +733,11 @@ impl Calibration {
             ),
             (
                 "sensor.current_noise_counts".into(),
-                format!("{:.4}", measured.current_noise_counts),
+                format!("{:.4}", measured.noise.current_counts),
             ),
             (
                 "sensor.position_noise_counts".into(),
-                format!("{:.4}", measured.position_noise_counts),
+                format!("{:.4}", measured.noise.position_counts),
             ),
             (
                 "actuator.position_p_gain".into(),
@@ -1023,6 +1113,17 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_median_of_whole_counts_is_interpolated_within_its_count() {
+        // three zeros of five: the median's class is 0 (0 to 0.5 count), 2.5 of its 3 values
+        assert!((median_abs(vec![1.0, 0.0, 0.0, 1.0, 0.0]) - 0.5 * 2.5 / 3.0).abs() < 1e-12);
+        // two zeros of five: the class of 1 (0.5 to 1.5), 0.5 of its 3 values
+        assert!((median_abs(vec![1.0, 0.0, 1.0, 0.0, 1.0]) - (0.5 + 0.5 / 3.0)).abs() < 1e-12);
+        // readings off the counts: the plain median
+        assert_eq!(median_abs(vec![0.3, 0.1, 0.2]), 0.2);
+        assert!(median_abs(vec![]).is_nan());
+    }
+
+    #[test]
     fn parameters_exist_and_map_to_their_box() {
         let cfg = SimConfig::default();
         for p in PARAMETERS {
@@ -1079,8 +1180,11 @@ mod tests {
             assert_eq!(get(&cfg, p.key).unwrap(), *v);
         }
         let measured = Measured {
-            current_noise_counts: 1.25,
-            position_noise_counts: 0.5,
+            noise: SensorNoise {
+                current_counts: 1.25,
+                position_counts: 0.5,
+                held_windows: 1000,
+            },
             lag_per_torque: 0.03,
             position_p_gain: 812.0,
             normalized_travel: Some(0.75),
@@ -1148,6 +1252,8 @@ mod tests {
             include_str!("../config/fitted-openhand-fit17.toml"),
             include_str!("../config/fitted-openhand-fit24.toml"),
             include_str!("../config/fitted-openhand-fit29.toml"),
+            include_str!("../config/fitted-openhand-fit31.toml"),
+            include_str!("../config/fitted-openhand-fit32.toml"),
         ] {
             let cfg = SimConfig::from_toml_overrides(text).unwrap();
             for p in PARAMETERS {
@@ -1157,21 +1263,39 @@ mod tests {
         }
     }
 
-    /// The default hand is fit 29, value for value: the file that says how it was fitted and
-    /// the defaults cannot drift apart. Fit 29 is fit 24 but for the backdrive ratio.
+    /// The default hand is fit 32, value for value: the file that says how it was fitted and
+    /// the defaults cannot drift apart. Fit 32 is fit 31 but for the five parameters its search
+    /// moved and the P gain it identified; fit 31 is fit 29 but for the sensor noise, and fit 29
+    /// fit 24 but for the backdrive ratio.
     #[test]
-    fn the_default_hand_is_fit_29() {
-        let fit =
-            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit29.toml"))
-                .unwrap();
+    fn the_default_hand_is_fit_32() {
+        let load = |text: &str| SimConfig::from_toml_overrides(text).unwrap();
+        let fit = load(include_str!("../config/fitted-openhand-fit32.toml"));
         assert_eq!(fit, SimConfig::default());
         assert_ne!(fit, SimConfig::unfitted("").unwrap());
-        let mut fit24 =
-            SimConfig::from_toml_overrides(include_str!("../config/fitted-openhand-fit24.toml"))
-                .unwrap();
+        // what fit 32's search moved (and its P gain, identified on its fit episodes)
+        let searched = |mut c: SimConfig| {
+            let (a, b) = (&mut c.actuator, &fit.actuator);
+            a.gear_friction = b.gear_friction;
+            a.gear_friction_load = b.gear_friction_load;
+            a.gear_static_ratio = b.gear_static_ratio;
+            a.gear_stribeck_speed = b.gear_stribeck_speed;
+            a.position_p_gain = b.position_p_gain;
+            c.tendon.routing_creep_rate = fit.tendon.routing_creep_rate;
+            c
+        };
+        let fit31 = load(include_str!("../config/fitted-openhand-fit31.toml"));
+        assert_eq!(fit31.actuator.gear_static_ratio, 1.0);
+        assert_eq!(searched(fit31.clone()), fit);
+        let mut fit29 = load(include_str!("../config/fitted-openhand-fit29.toml"));
+        assert_eq!(fit29.sensor.current_noise_counts, 3.6316);
+        fit29.sensor = fit31.sensor.clone();
+        assert_eq!(fit29, fit31);
+        let mut fit24 = load(include_str!("../config/fitted-openhand-fit24.toml"));
         assert_eq!(fit24.actuator.gear_backdrive_ratio, 1.0);
-        fit24.actuator.gear_backdrive_ratio = fit.actuator.gear_backdrive_ratio;
-        assert_eq!(fit24, fit);
+        fit24.actuator.gear_backdrive_ratio = 0.0;
+        fit24.sensor = fit31.sensor.clone();
+        assert_eq!(fit24, fit31);
     }
 
     /// The fits since fit 16 name every calibrated parameter, so that a later default cannot
@@ -1185,6 +1309,8 @@ mod tests {
             include_str!("../config/fitted-openhand-fit17.toml"),
             include_str!("../config/fitted-openhand-fit24.toml"),
             include_str!("../config/fitted-openhand-fit29.toml"),
+            include_str!("../config/fitted-openhand-fit31.toml"),
+            include_str!("../config/fitted-openhand-fit32.toml"),
         ] {
             let v: toml::Value = toml::from_str(text).unwrap();
             for p in PARAMETERS {

@@ -121,6 +121,17 @@ pub struct ActuatorSection {
     /// 26): the same both ways.
     #[serde(default = "unity")]
     pub gear_backdrive_ratio: f64,
+    /// The gearbox's breakaway friction as a multiple of its sliding friction (the Stribeck
+    /// curve's top): a shaft at rest stays while the torque across it is within this many times
+    /// the friction; 1 (where a file omits it, and every fit before fit 32): one Coulomb
+    /// friction for both.
+    #[serde(default = "unity")]
+    pub gear_static_ratio: f64,
+    /// Speed (rad/s at the output) below which the friction rises towards the breakaway value:
+    /// `F(ω) = F·(1 + (ratio − 1)·exp(−(ω/ω_s)²))`, so a shaft that a relaxing tendon lets creep
+    /// forward sticks as a real gearbox does; 0: only a shaft exactly at rest.
+    #[serde(default)]
+    pub gear_stribeck_speed: f64,
     pub counts_per_turn: u32,
     pub current_per_count: f64,
     pub normalized_travel: f64,
@@ -383,6 +394,10 @@ impl SimConfig {
                 "actuator.gear_backdrive_ratio",
                 self.actuator.gear_backdrive_ratio,
             ),
+            (
+                "actuator.gear_stribeck_speed",
+                self.actuator.gear_stribeck_speed,
+            ),
             ("tendon.routing_friction", self.tendon.routing_friction),
             ("tendon.routing_creep_rate", self.tendon.routing_creep_rate),
         ] {
@@ -391,6 +406,13 @@ impl SimConfig {
                     "{k} must be zero or positive, got {v}"
                 )));
             }
+        }
+        if !(self.actuator.gear_static_ratio >= 1.0 && self.actuator.gear_static_ratio.is_finite())
+        {
+            return Err(SimError::Config(format!(
+                "actuator.gear_static_ratio must be at least 1 (breakaway friction is never below sliding friction), got {}",
+                self.actuator.gear_static_ratio
+            )));
         }
         if !(self.replay.min_interval > 0.0 && self.replay.max_interval >= self.replay.min_interval)
         {

@@ -321,8 +321,8 @@ pub fn replay_episode(
         if trace {
             let (a, b) = (&hand.actuators[0], &hand.actuators[1]);
             eprintln!(
-                "t={t} goal=[{:.4},{:.4}] theta=[{:.4},{:.4}] tau=[{:.3},{:.3}] T=[{:.1},{:.1}] q1=[{:.3},{:.3}] q2=[{:.3},{:.3}] pose={:?}",
-                a.goal, b.goal, a.theta, b.theta, a.torque, b.torque, hand.tension[0], hand.tension[1],
+                "t={t} goal=[{:.4},{:.4}] theta=[{:.4},{:.4}] tau=[{:.3},{:.3}] T=[{:.1},{:.1}] Ts=[{:.1},{:.1}] q1=[{:.3},{:.3}] q2=[{:.3},{:.3}] pose={:?}",
+                a.goal, b.goal, a.theta, b.theta, a.torque, b.torque, hand.tension[0], hand.tension[1], hand.spool_tension[0], hand.spool_tension[1],
                 hand.finger_state(0).q[0], hand.finger_state(0).q[1], hand.finger_state(1).q[0], hand.finger_state(1).q[1],
                 hand.object_pose()
             );

@@ -312,8 +312,10 @@ fn a_held_parameter_stays_at_the_start_and_an_unknown_one_is_refused() {
     let real = recording();
     let fit = real.subset(&[0, 3]);
     let base = SimConfig::from_toml_overrides(
-        // the routing dragging, so that the searched parameters have somewhere better to go
-        "[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n[finger]\njoint_friction_per_tension = 0.003\n",
+        // the routing dragging, so that the searched parameters have somewhere better to go; on
+        // one Coulomb friction (on the default's breakaway friction this soft hand starts at
+        // 2.84 and a tiny budget finds no better point)
+        "[tendon]\nstiffness = 3500.0\nrouting_friction = 1.4\n[finger]\njoint_friction_per_tension = 0.003\n[actuator]\ngear_static_ratio = 1.0\n",
     )
     .unwrap();
     let mut opts = CalibrationOptions {
@@ -473,7 +475,7 @@ fn the_servo_gain_is_identified_from_the_lag_per_load() {
             measured_cfg.sensor.current_noise_counts,
             measured_cfg.sensor.position_noise_counts
         ),
-        (m.current_noise_counts, m.position_noise_counts)
+        (m.noise.current_counts, m.noise.position_counts)
     );
 }
 
@@ -643,4 +645,84 @@ fn the_bias_is_the_mean_error_over_the_real_motion() {
     assert!((bias(&real, &sim).unwrap() - 0.5 / 3.5f64.sqrt()).abs() < 1e-12);
     assert!((bias(&real, &real).unwrap()).abs() < 1e-12);
     assert_eq!(bias(&[0.0; 5], &[1.0; 5]), None);
+}
+
+#[test]
+fn the_sensor_noise_is_read_where_the_servo_holds() {
+    use proprio_sim::calibrate::{sensor_noise, HELD_STEPS};
+    use rand::{Rng, SeedableRng};
+    let cols = ReplayColumns {
+        tips: None,
+        actions: vec![],
+        ..ReplayColumns::openhand()
+    };
+    let chans = cols.channels();
+    let n = chans.len();
+    let at = |name: &str| chans.iter().position(|c| c.name == name).unwrap();
+    let counts = 3072.0; // position counts per normalised unit
+    let (sigma_current, sigma_position) = (1.5, 0.3);
+    // Episodes of 20 steps closing (the target up a few counts a step, the position and the
+    // current following with their own motion, far from white noise) then 20 holding (target,
+    // position and current constant but for white sensor noise of the sigmas above).
+    let episode = |seed: u64, holds: bool| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut normal = || {
+            let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-12), rng.random());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let mut values = vec![0.0; 200 * n];
+        let (mut target, mut pos, mut load) = (1000.0, 990.0, 40.0);
+        for t in 0..200 {
+            let closing = !holds || (t / 20) % 2 == 0;
+            if closing {
+                target += 1.0 + (t % 4) as f64;
+                pos = target - 8.0 - 4.0 * ((t % 5) as f64);
+                load = 40.0 + 30.0 * ((t * 7 % 11) as f64 / 10.0);
+            }
+            let row = &mut values[t * n..(t + 1) * n];
+            for i in 0..2 {
+                row[at(&cols.targets[i])] = target / counts;
+                row[at(&cols.angles[i])] = (pos + sigma_position * normal()) / counts;
+                row[at(&cols.torques[i])] = load + sigma_current * normal();
+            }
+        }
+        Episode::new(format!("e{seed}"), "cyl30", n, values)
+    };
+    let data = |holds: bool| {
+        Dataset::new(chans.clone(), (0..8).map(|s| episode(s, holds)).collect()).unwrap()
+    };
+    let noise = sensor_noise(&data(true), &cols, counts, 200).unwrap();
+    // 5 holds of 20 states per episode (the target last moved at the state before each), a
+    // window ending at each of their states 3-19 (its first reading 2 steps into the hold),
+    // × 2 actuators × 8 episodes
+    assert_eq!(noise.held_windows, 5 * 17 * 2 * 8);
+    assert!(noise.from_holds());
+    assert_eq!(noise.source(), "where the servos hold, 1360 windows");
+    let (current, position) = (noise.current_counts, noise.position_counts);
+    assert!(
+        (current - sigma_current).abs() < 0.25 * sigma_current,
+        "current σ {current}, sensor {sigma_current} (held windows from {HELD_STEPS} steps)"
+    );
+    assert!(
+        (position - sigma_position).abs() < 0.25 * sigma_position,
+        "position σ {position}, sensor {sigma_position}"
+    );
+    // With no holds the motion itself is read (the estimator of every step), far above the sensor.
+    let noise = sensor_noise(&data(false), &cols, counts, 200).unwrap();
+    assert_eq!(noise.held_windows, 0);
+    assert!(!noise.from_holds());
+    assert!(
+        noise.source().starts_with("over every step"),
+        "{}",
+        noise.source()
+    );
+    let (current, position) = (noise.current_counts, noise.position_counts);
+    assert!(
+        current > 3.0 * sigma_current,
+        "no holds: current σ {current}"
+    );
+    assert!(
+        position > 3.0 * sigma_position,
+        "no holds: position σ {position}"
+    );
 }
