@@ -188,9 +188,9 @@ tables come from 5,010 episodes recorded on its real hand; ours come from the si
 are in `crates/sim/README.md` (\"Does shape reach the signals?\"): with one pre-defined plan \
 and 50 training episodes per object a Random Forest on angles and torques reaches a fraction \
 of the paper's 94 %. Replayed from the recordings, the simulated lag and load follow the real \
-ones better than predicting no motion on the \
-held-out plan, but the loads sit at the wrong level and scale, so that a forest trained on \
-replays does much worse on the real hand than on replays (experiment 11 gives both). The \
+ones better than predicting no motion on the held-out plan (`crates/sim/CALIBRATION.md`); \
+experiment 11 measures how a forest trained on replays does on the real hand, beside one \
+trained on the recordings. The \
 `quick` protocol trains on far less (see the provenance): fewer episodes, one training \
 window per episode, few epochs, so the networks are undertrained and the curves are noisy. \
 The real recordings (experiment 10) are another hand's data with six other objects, long \
